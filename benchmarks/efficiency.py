@@ -7,7 +7,7 @@ Same as ``ttsnet bench efficiency``. Writes benchmarks/results/efficiency.{json,
 
 import sys
 
-from ttsnet.commands.bench import main
+from ornurse.commands.bench import main
 
 if __name__ == "__main__":
     sys.exit(main(["efficiency", *sys.argv[1:]]))

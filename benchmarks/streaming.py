@@ -1,142 +1,14 @@
-"""Streaming TTSNet: per-frame latency, memory over a one-hour stream, and detection metrics.
+"""Streaming TTSNet: per-frame latency, memory over a long stream, detection; the same as
+``ornurse bench streaming``.
 
     python benchmarks/streaming.py [--quick] [--folds 3] [--hours 1.0]
 
-1. Latency: one frame in, p(give) out, on one core (numba set to one thread) with the default
-   ten networks; p50 / p99 / max over the stream (target p99 <= 5 ms).
-2. Memory: the resident set size and Python's traced allocations along an ``--hours`` stream
-   (the held-out recordings looped), sampled every simulated 5 minutes.
-3. Detection on held-out subjects (each in turn, ``--folds`` of them): at each threshold, the
-   seconds before a request ends at which p(give) first reaches it, missed requests, and false
-   alarms per minute of operating (keep) time; beside the offline F1(tau) of
-   ``benchmarks/results/fig12.json`` when that exists.
-
-Writes benchmarks/results/streaming.{json,md}.
+Writes benchmarks/results/streaming.{json,md} (see ornurse/experiments/streaming.py).
 """
 
-from __future__ import annotations
-
-import argparse
-import json
-import resource
 import sys
-import time
-import tracemalloc
-from pathlib import Path
 
-import numba
-import numpy as np
-
-from or_env.surgeon import SurgeonConfig, SyntheticSurgeon
-from ttsnet.streaming import StreamingConfig, StreamingPredictor, detection_metrics
-
-RESULTS = Path(__file__).resolve().parent / "results"
-THRESHOLDS = (0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
-
-
-def rss_mib() -> float:
-    with open("/proc/self/statm") as f:
-        return int(f.read().split()[1]) * resource.getpagesize() / 2**20
-
-
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--quick", action="store_true", help="1 fold, 300 presentations, a 2-minute stream")
-    parser.add_argument("--folds", type=int, default=3)
-    parser.add_argument("--hours", type=float, default=1.0)
-    parser.add_argument("--presentations", type=int, default=3600)
-    args = parser.parse_args(argv)
-    if args.quick:
-        args.folds, args.hours, args.presentations = 1, 2 / 60, 300
-    command = "python benchmarks/streaming.py " + " ".join(argv if argv is not None else sys.argv[1:])
-    corpus = SyntheticSurgeon(SurgeonConfig()).corpus()
-    rate = corpus.rate_hz
-    rows, lat_all = [], []
-    memory = []
-    for held_out in corpus.subjects[: args.folds]:
-        others = [s for s in corpus.subjects if s != held_out]
-        t0 = time.perf_counter()
-        predictor = StreamingPredictor.fit(corpus, others, StreamingConfig(),
-                                           n_presentations=args.presentations, random_state=0)
-        train_s = time.perf_counter() - t0
-        keys = sorted(k for k in corpus.recordings if k[0] == held_out)
-        numba.set_num_threads(1)
-        probabilities = {}
-        for key in keys:
-            predictor.reset()
-            p = np.empty(corpus.recordings[key].n_frames)
-            for t, frame in enumerate(corpus.recordings[key].signals):
-                start = time.perf_counter()
-                p[t] = predictor.step(frame)
-                lat_all.append(time.perf_counter() - start)
-            probabilities[key] = p
-        events = [e for e in corpus.events if e.subject == held_out]
-        for row in detection_metrics(probabilities, events, THRESHOLDS, rate):
-            rows.append({"subject": held_out, "train_s": train_s, **row})
-        print(f"fold {held_out}: trained in {train_s:.0f} s", flush=True)
-
-    # memory over a long stream: loop the last fold's recordings
-    frames = np.concatenate([corpus.recordings[k].signals for k in keys])
-    n_frames = int(args.hours * 3600 * rate)
-    every = int(5 * 60 * rate)
-    tracemalloc.start()
-    predictor.reset()
-    start = time.perf_counter()
-    for t in range(n_frames):
-        predictor.step(frames[t % len(frames)])
-        if t % every == 0 or t == n_frames - 1:
-            memory.append({"stream_s": t / rate, "rss_mib": rss_mib(),
-                           "traced_mib": tracemalloc.get_traced_memory()[0] / 2**20})
-    stream_wall = time.perf_counter() - start
-    tracemalloc.stop()
-
-    lat = np.array(lat_all) * 1e3
-    summary = {}
-    for h in THRESHOLDS:
-        sel = [r for r in rows if r["threshold"] == h]
-        leads = [r["lead_s_mean"] for r in sel if r["lead_s_mean"] is not None]
-        summary[f"{h:.1f}"] = {
-            "lead_s_mean": float(np.mean(leads)) if leads else None,
-            "missed_fraction": sum(r["missed"] for r in sel) / max(sum(r["requests"] for r in sel), 1),
-            "false_alarms_per_min": float(np.mean([r["false_alarms_per_min"] for r in sel])),
-            "keep_time_above": float(np.mean([r["keep_time_above"] for r in sel])),
-        }
-    offline = None
-    fig12 = RESULTS / "fig12.json"
-    if fig12.exists():
-        offline = json.loads(fig12.read_text())["curves"].get("svm", {}).get("f1")
-    result = {"latency_ms": {"p50": float(np.percentile(lat, 50)), "p99": float(np.percentile(lat, 99)),
-                             "max": float(lat.max()), "frames": int(lat.size), "threads": 1},
-              "memory": memory, "stream_hours": args.hours, "stream_wall_s": stream_wall,
-              "detection": summary, "per_fold": rows, "offline_f1_svm": offline,
-              "presentations": args.presentations, "folds": args.folds}
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / "streaming.json").write_text(json.dumps(result, indent=2))
-    lines = [f"Produced by `{command}`: {args.folds} held-out subject(s), streaming TTSNet of 10 networks x "
-             f"{args.presentations} presentations trained on the others.", "",
-             f"Latency per frame on one core: p50 {result['latency_ms']['p50']:.2f} ms, "
-             f"p99 {result['latency_ms']['p99']:.2f} ms, max {result['latency_ms']['max']:.1f} ms "
-             f"over {lat.size} frames (target p99 <= 5 ms).", "",
-             f"Memory over a {args.hours:g} h stream ({n_frames} frames, {stream_wall:.0f} s wall): "
-             f"RSS {memory[0]['rss_mib']:.1f} -> {memory[-1]['rss_mib']:.1f} MiB, traced Python allocations "
-             f"{memory[0]['traced_mib']:.2f} -> {memory[-1]['traced_mib']:.2f} MiB.", "",
-             "A false alarm is an onset of p(give) >= threshold inside an annotated keep (operating) event; "
-             "at low thresholds p stays above for long runs, which count once, so onsets are not monotonic "
-             "in the threshold; the time above it is.", "",
-             "| threshold | first detection before request end (s, mean) | missed requests "
-             "| false alarms / min of operating | operating time above threshold |",
-             "|---|---|---|---|---|"]
-    for h, s in summary.items():
-        lead = "" if s["lead_s_mean"] is None else f"{s['lead_s_mean']:.2f}"
-        lines.append(f"| {h} | {lead} | {s['missed_fraction']:.0%} | {s['false_alarms_per_min']:.1f} "
-                     f"| {s['keep_time_above']:.0%} |")
-    if offline:
-        lines += ["", "Offline F1(tau) of the event classifier (fig12, SVM): "
-                  + ", ".join(f"{k}: {v:.3f}" for k, v in offline.items())]
-    (RESULTS / "streaming.md").write_text("\n".join(lines) + "\n")
-    print("\n".join(lines))
-    return 0
-
+from ornurse.commands.bench import script_main
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(script_main("streaming"))

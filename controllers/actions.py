@@ -1,10 +1,12 @@
 """The scrub nurse's command set: what a policy may say and the environment's action space means.
 
-``Discrete(3 + K)`` over the K instrument kinds of the tray, in the tray's order:
-0 noop, 1 cancel (put back, go home), 2 prepare (pre-position above the tray), 3 + j fetch kind j.
+``Discrete(FETCH0 + K)`` over the K instrument kinds of the tray, in the tray's order:
+0 noop, 1 cancel (put back, go home), 2 prepare (pre-position above the tray), 3 ask the surgeon
+"which one?" (the answer comes through the speech recogniser, ``obs["heard"]``), FETCH0 + j fetch
+kind j.
 """
 
-NOOP, CANCEL, PREPARE, FETCH0 = 0, 1, 2, 3
+NOOP, CANCEL, PREPARE, ASK, FETCH0 = 0, 1, 2, 3, 4
 
 
 def fetch(kind_index: int) -> int:

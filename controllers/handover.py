@@ -46,6 +46,7 @@ import numpy as np
 
 from controllers.ik import ArmIK
 from controllers.trajectory import JointTrajectory
+from ttsnet.errors import ConfigError, InputError
 
 
 class Phase(IntEnum):
@@ -81,7 +82,7 @@ def weld_attach(model: mujoco.MjModel, data: mujoco.MjData, eq_id: int) -> None:
     switching on makes nothing jump.
     """
     if model.eq_type[eq_id] != mujoco.mjtEq.mjEQ_WELD:
-        raise ValueError(f"equality {eq_id} is not a weld")
+        raise InputError(f"equality {eq_id} is not a weld")
     mujoco.mj_kinematics(model, data)
     b1, b2 = model.eq_obj1id[eq_id], model.eq_obj2id[eq_id]
     r1 = data.xmat[b1].reshape(3, 3)
@@ -146,13 +147,13 @@ class HandoverConfig:
 
     def __post_init__(self) -> None:
         if len(self.home_q) != 6 or not all(np.isfinite(self.home_q)):
-            raise ValueError(f"HandoverConfig.home_q must be 6 finite angles, got {self.home_q}")
+            raise ConfigError(f"HandoverConfig.home_q must be 6 finite angles, got {self.home_q}")
         for name in ("approach_height", "pre_handover_distance", "grasp_tolerance", "dwell",
                      "retarget_distance"):
             if not getattr(self, name) > 0:
-                raise ValueError(f"HandoverConfig.{name} must be > 0, got {getattr(self, name)}")
+                raise ConfigError(f"HandoverConfig.{name} must be > 0, got {getattr(self, name)}")
         if self.pre_handover_height < 0 or self.handover_clearance < 0:
-            raise ValueError("HandoverConfig.pre_handover_height and handover_clearance must be "
+            raise ConfigError("HandoverConfig.pre_handover_height and handover_clearance must be "
                              ">= 0")
 
 
@@ -264,7 +265,7 @@ class HandoverController:
         """The surgeon's hand has the presented instrument: magnet off, then retreat."""
         item = self.presenting
         if item is None:
-            raise ValueError("release: the arm is not presenting an instrument")
+            raise InputError("release: the arm is not presenting an instrument")
         weld_detach(self.data, item.weld)
         self.held = None
         self.job = None

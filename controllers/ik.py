@@ -19,9 +19,10 @@ from dataclasses import dataclass
 import mink
 import mujoco
 import numpy as np
+from ttsnet.errors import ConfigError, InputError
 
 
-class UnreachableTargetError(ValueError):
+class UnreachableTargetError(InputError):
     """The IK did not reach the target within tolerance (the message says by how much)."""
 
 
@@ -41,22 +42,22 @@ class IKConfig:
 
     def __post_init__(self) -> None:
         if self.max_iterations < 1 or self.dt <= 0 or self.damping < 0 or self.lm_damping < 0:
-            raise ValueError("IKConfig: max_iterations >= 1, dt > 0 and damping, lm_damping >= 0 "
+            raise ConfigError("IKConfig: max_iterations >= 1, dt > 0 and damping, lm_damping >= 0 "
                              f"are required, got {self.max_iterations}, {self.dt}, {self.damping}, "
                              f"{self.lm_damping}")
         if self.position_tolerance <= 0 or self.orientation_tolerance <= 0 or self.limit_margin < 0:
-            raise ValueError("IKConfig: tolerances must be > 0 and limit_margin >= 0")
+            raise ConfigError("IKConfig: tolerances must be > 0 and limit_margin >= 0")
 
 
 def _check_pose(position, rotation) -> tuple[np.ndarray, np.ndarray]:
     p = np.asarray(position, dtype=float)
     r = np.asarray(rotation, dtype=float)
     if p.shape != (3,) or not np.all(np.isfinite(p)):
-        raise ValueError(f"IK target position must be 3 finite numbers (m), got {position!r}")
+        raise InputError(f"IK target position must be 3 finite numbers (m), got {position!r}")
     if r.shape != (3, 3) or not np.all(np.isfinite(r)):
-        raise ValueError(f"IK target rotation must be a finite 3x3 matrix, got shape {r.shape}")
+        raise InputError(f"IK target rotation must be a finite 3x3 matrix, got shape {r.shape}")
     if np.abs(r.T @ r - np.eye(3)).max() > 1e-6 or np.linalg.det(r) < 0:
-        raise ValueError("IK target rotation must be a proper rotation matrix (orthonormal, det 1)")
+        raise InputError("IK target rotation must be a proper rotation matrix (orthonormal, det 1)")
     return p, r
 
 
@@ -70,11 +71,11 @@ class ArmIK:
 
     def __init__(self, model: mujoco.MjModel, site: str, config: IKConfig = IKConfig()):
         if not isinstance(model, mujoco.MjModel):
-            raise ValueError(f"ArmIK needs a mujoco.MjModel, got {type(model).__name__}")
+            raise InputError(f"ArmIK needs a mujoco.MjModel, got {type(model).__name__}")
         if model.nq != model.nv or np.any(model.jnt_type != mujoco.mjtJoint.mjJNT_HINGE):
-            raise ValueError("ArmIK needs a model of hinge joints only (the arm alone)")
+            raise InputError("ArmIK needs a model of hinge joints only (the arm alone)")
         if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, site) < 0:
-            raise ValueError(f"ArmIK: the model has no site named {site!r}")
+            raise InputError(f"ArmIK: the model has no site named {site!r}")
         self.model = model
         self.site = site
         self.config = config
@@ -141,6 +142,6 @@ class ArmIK:
     def _check_q(self, q, what: str) -> np.ndarray:
         arr = np.asarray(q, dtype=float)
         if arr.shape != (self.n_joints,) or not np.all(np.isfinite(arr)):
-            raise ValueError(f"ArmIK: {what} must be {self.n_joints} finite joint angles (rad), "
+            raise InputError(f"ArmIK: {what} must be {self.n_joints} finite joint angles (rad), "
                              f"got {q!r}")
         return arr

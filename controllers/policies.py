@@ -33,6 +33,7 @@ from typing import Protocol, Sequence
 import numpy as np
 
 from controllers.actions import CANCEL, NOOP, PREPARE, fetch
+from ttsnet.errors import ConfigError, InputError
 
 
 class Policy(Protocol):
@@ -89,9 +90,9 @@ def pursue(obs: dict, kind: int) -> int:
 
 def _check_rate(rate_hz: float, latency_s: float) -> int:
     if not rate_hz > 0:
-        raise ValueError(f"rate_hz must be > 0, got {rate_hz!r}")
+        raise InputError(f"rate_hz must be > 0, got {rate_hz!r}")
     if not latency_s >= 0:
-        raise ValueError(f"recognition_latency_s must be >= 0, got {latency_s!r}")
+        raise InputError(f"recognition_latency_s must be >= 0, got {latency_s!r}")
     return int(round(latency_s * rate_hz))
 
 
@@ -133,13 +134,13 @@ class ProactiveConfig:
 
     def __post_init__(self):
         if not 0.0 <= self.prepare_threshold <= self.threshold <= 1.0:
-            raise ValueError("ProactiveConfig: 0 <= prepare_threshold <= threshold <= 1 is required, "
+            raise ConfigError("ProactiveConfig: 0 <= prepare_threshold <= threshold <= 1 is required, "
                              f"got {self.prepare_threshold} and {self.threshold}")
         if not isinstance(self.confirm_frames, int) or self.confirm_frames < 1:
-            raise ValueError(f"ProactiveConfig.confirm_frames must be a positive integer, got {self.confirm_frames!r}")
+            raise ConfigError(f"ProactiveConfig.confirm_frames must be a positive integer, got {self.confirm_frames!r}")
         for name in ("cancel_after_s", "sensor_timeout_s"):
             if not getattr(self, name) > 0:
-                raise ValueError(f"ProactiveConfig.{name} must be > 0, got {getattr(self, name)!r}")
+                raise ConfigError(f"ProactiveConfig.{name} must be > 0, got {getattr(self, name)!r}")
         _check_rate(self.rate_hz, self.recognition_latency_s)
 
 
@@ -149,7 +150,7 @@ class ProactivePolicy:
     def __init__(self, turn=None, what=None, config: ProactiveConfig = ProactiveConfig(),
                  name: str | None = None):
         if turn is None and what is None:
-            raise ValueError("ProactivePolicy needs a turn predictor, a next-instrument model or both; "
+            raise InputError("ProactivePolicy needs a turn predictor, a next-instrument model or both; "
                              "with neither it is ReactivePolicy")
         self.turn, self.what, self.config = turn, what, config
         self.name = name or ("proactive" if turn is not None and what is not None
@@ -164,10 +165,10 @@ class ProactivePolicy:
         now rather than mid-episode."""
         self.instruments = list(instruments)
         if self.what is not None and list(self.what.instruments) != self.instruments:
-            raise ValueError(f"next-instrument model knows {list(self.what.instruments)}, the tray "
+            raise InputError(f"next-instrument model knows {list(self.what.instruments)}, the tray "
                              f"holds {self.instruments}")
         if self.turn is not None and n_channels is not None and n_channels != self.turn.n_channels:
-            raise ValueError(f"the turn-taking model reads {self.turn.n_channels} cue channels, the "
+            raise InputError(f"the turn-taking model reads {self.turn.n_channels} cue channels, the "
                              f"environment gives {n_channels}: another channel layout")
         if self.turn is not None:
             self.turn.reset()
@@ -250,7 +251,7 @@ class OraclePolicy:
 
     def __init__(self, lead_s: float = 5.0, rate_hz: float = 20.0):
         if not lead_s >= 0 or not rate_hz > 0:
-            raise ValueError(f"OraclePolicy: lead_s >= 0 and rate_hz > 0 are required, got {lead_s}, {rate_hz}")
+            raise InputError(f"OraclePolicy: lead_s >= 0 and rate_hz > 0 are required, got {lead_s}, {rate_hz}")
         self.lead_frames = int(round(lead_s * rate_hz))
 
     def reset(self, instruments: Sequence[str], n_channels: int | None = None) -> None:

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from ruckig import InputParameter, Result, Ruckig, Trajectory
+from ttsnet.errors import ConfigError, InputError
 
 _TWO_PI = 2.0 * np.pi
 
@@ -36,12 +37,12 @@ class ArmLimits:
                   "acceleration": self.acceleration, "jerk": self.jerk}
         for name, values in fields.items():
             if len(values) != n:
-                raise ValueError(f"ArmLimits.{name} has {len(values)} entries, position_low has {n}")
+                raise ConfigError(f"ArmLimits.{name} has {len(values)} entries, position_low has {n}")
         if n == 0 or any(lo >= hi for lo, hi in zip(self.position_low, self.position_high)):
-            raise ValueError("ArmLimits: every position_low must be below its position_high")
+            raise ConfigError("ArmLimits: every position_low must be below its position_high")
         for name in ("velocity", "acceleration", "jerk"):
             if any(not np.isfinite(v) or v <= 0 for v in fields[name]):
-                raise ValueError(f"ArmLimits.{name} must be positive and finite, got {fields[name]}")
+                raise ConfigError(f"ArmLimits.{name} must be positive and finite, got {fields[name]}")
 
     @property
     def n_joints(self) -> int:
@@ -73,7 +74,7 @@ class MotionScale:
         for name in ("velocity", "acceleration", "jerk"):
             v = getattr(self, name)
             if not 0.0 < v <= 1.0:
-                raise ValueError(f"MotionScale.{name} must lie in (0, 1], got {v}")
+                raise ConfigError(f"MotionScale.{name} must lie in (0, 1], got {v}")
 
 
 class JointTrajectory:
@@ -125,7 +126,7 @@ class JointTrajectory:
         inp.target_acceleration = [0.0] * goal.size
         result = self._otg.calculate(inp, self._traj)
         if result not in (Result.Working, Result.Finished):
-            raise ValueError(f"ruckig could not plan from {np.round(q, 4).tolist()} to "
+            raise InputError(f"ruckig could not plan from {np.round(q, 4).tolist()} to "
                              f"{np.round(goal, 4).tolist()} rad: {result}")
         self.plans += 1
         self._goal = goal
@@ -153,10 +154,10 @@ class JointTrajectory:
     def _check_q(self, q, what: str) -> np.ndarray:
         arr = np.asarray(q, dtype=float)
         if arr.shape != self._low.shape or not np.all(np.isfinite(arr)):
-            raise ValueError(f"JointTrajectory: {what} must be {self._low.size} finite angles "
+            raise InputError(f"JointTrajectory: {what} must be {self._low.size} finite angles "
                              f"(rad), got {q!r}")
         if np.any(arr < self._low) or np.any(arr > self._high):
-            raise ValueError(f"JointTrajectory: {what} {np.round(arr, 4).tolist()} lies outside "
+            raise InputError(f"JointTrajectory: {what} {np.round(arr, 4).tolist()} lies outside "
                              f"the joint range {self._low.round(4).tolist()} .. "
                              f"{self._high.round(4).tolist()} rad")
         return arr

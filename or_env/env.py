@@ -65,6 +65,7 @@ from or_env.surgeon import SurgeonConfig, SyntheticSurgeon
 from or_env.surgeon_figure import FigureConfig, SurgeonFigure
 from or_env.timeline import SurgeonTimeline
 from ttsnet.corpus import load_corpus
+from ttsnet.errors import ConfigError, InputError
 
 CAMERAS = ("overview", "nurse", "surgeon")
 
@@ -91,16 +92,16 @@ class EnvConfig:
 
     def __post_init__(self) -> None:
         if not isinstance(self.window, int) or self.window < 1:
-            raise ValueError(f"EnvConfig.window must be a positive integer, got {self.window!r}")
+            raise ConfigError(f"EnvConfig.window must be a positive integer, got {self.window!r}")
         if not isinstance(self.trial_cache, int) or self.trial_cache < 1:
-            raise ValueError(f"EnvConfig.trial_cache must be a positive integer, got {self.trial_cache!r}")
+            raise ConfigError(f"EnvConfig.trial_cache must be a positive integer, got {self.trial_cache!r}")
         if not isinstance(self.substeps, int) or self.substeps < 1:
-            raise ValueError(f"EnvConfig.substeps must be a positive integer, got {self.substeps!r}")
+            raise ConfigError(f"EnvConfig.substeps must be a positive integer, got {self.substeps!r}")
         if self.wrong_delivery_penalty < 0 or self.capture_radius <= 0 or self.max_wait_s <= 0:
-            raise ValueError("EnvConfig: wrong_delivery_penalty >= 0, capture_radius > 0 and "
+            raise ConfigError("EnvConfig: wrong_delivery_penalty >= 0, capture_radius > 0 and "
                              "max_wait_s > 0 are required")
         if any(lo >= hi for lo, hi in zip(self.handover_low, self.handover_high)):
-            raise ValueError("EnvConfig.handover_low must lie below handover_high on every axis")
+            raise ConfigError("EnvConfig.handover_low must lie below handover_high on every axis")
 
 
 def _open_viewer(model: mujoco.MjModel, data: mujoco.MjData):
@@ -127,13 +128,13 @@ class ScrubNurseEnv(gym.Env):
                  camera: str = "overview"):
         config = EnvConfig() if config is None else config
         if not isinstance(config, EnvConfig):
-            raise ValueError(f"config must be an EnvConfig, got {type(config).__name__}")
+            raise InputError(f"config must be an EnvConfig, got {type(config).__name__}")
         if render_mode not in (None, *self.metadata["render_modes"]):
-            raise ValueError(f"render_mode must be None, 'rgb_array' or 'human', got {render_mode!r}")
+            raise InputError(f"render_mode must be None, 'rgb_array' or 'human', got {render_mode!r}")
         if camera not in CAMERAS:
-            raise ValueError(f"camera must be one of {CAMERAS}, got {camera!r}")
+            raise InputError(f"camera must be one of {CAMERAS}, got {camera!r}")
         if not (isinstance(width, int) and isinstance(height, int) and width > 0 and height > 0):
-            raise ValueError(f"width and height must be positive integers, got {width}, {height}")
+            raise InputError(f"width and height must be positive integers, got {width}, {height}")
         self.config, self.render_mode = config, render_mode
         self.width, self.height, self.camera = width, height, camera
         self.model = load_room()
@@ -194,21 +195,21 @@ class ScrubNurseEnv(gym.Env):
     def _load_corpus(self, path):
         path = Path(path)
         if not path.is_dir():
-            raise ValueError(f"corpus {str(path)!r} is not a directory")
+            raise InputError(f"corpus {str(path)!r} is not a directory")
         corpus = load_corpus(path)
         missing = sorted(set(corpus.instruments) - set(self.instruments))
         if missing:
-            raise ValueError(f"corpus {str(path)!r} requests instruments the tray lacks: {missing}; "
+            raise InputError(f"corpus {str(path)!r} requests instruments the tray lacks: {missing}; "
                              f"the tray has {list(self.instruments)}")
         if not corpus.recordings:
-            raise ValueError(f"corpus {str(path)!r} has no signals.csv: the environment replays "
+            raise InputError(f"corpus {str(path)!r} has no signals.csv: the environment replays "
                              "recorded cue streams")
         return corpus
 
     def _pick_trial(self, options: dict):
         unknown = set(options) - {"subject", "trial", "corpus"}
         if unknown:
-            raise ValueError(f"reset options: unknown keys {sorted(unknown)}; expected 'subject', "
+            raise InputError(f"reset options: unknown keys {sorted(unknown)}; expected 'subject', "
                              "'trial', 'corpus'")
         if "corpus" in options:
             self._corpus = self._load_corpus(options["corpus"])
@@ -216,7 +217,7 @@ class ScrubNurseEnv(gym.Env):
                 self._channels = list(self._corpus.channels)
                 self.figure = SurgeonFigure(self.room, self._channels, self.config.figure)
                 if len(self._channels) != self.observation_space["cues"].shape[1]:
-                    raise ValueError("reset: a corpus passed in options must have the channel "
+                    raise InputError("reset: a corpus passed in options must have the channel "
                                      "count of the observation space; pass it to the constructor")
         if self._corpus is not None:
             keys = sorted(self._corpus.recordings)
@@ -227,7 +228,7 @@ class ScrubNurseEnv(gym.Env):
         if subject is None:
             subject = subjects[int(self.np_random.integers(len(subjects)))]
         elif subject not in subjects:
-            raise ValueError(f"reset: unknown subject {subject!r}; expected one of {subjects}")
+            raise InputError(f"reset: unknown subject {subject!r}; expected one of {subjects}")
         if self._corpus is not None:
             trials = sorted(t for s, t in keys if s == subject)
         else:
@@ -236,7 +237,7 @@ class ScrubNurseEnv(gym.Env):
         if trial is None:
             trial = trials[int(self.np_random.integers(len(trials)))]
         elif self._corpus is not None and trial not in trials:
-            raise ValueError(f"reset: subject {subject!r} has no trial {trial!r}; it has {trials}")
+            raise InputError(f"reset: subject {subject!r} has no trial {trial!r}; it has {trials}")
         if self._corpus is None:
             recording, events = self._synthetic_trial(subject, trial)
             wait_rng = np.random.default_rng(self.np_random.integers(2**63))
@@ -263,7 +264,7 @@ class ScrubNurseEnv(gym.Env):
         subject, trial, recording, events, source = self._pick_trial(dict(options or {}))
         for e in events:
             if e.label == "give" and e.instrument not in self._kind_id:
-                raise ValueError(f"trial {subject}/{trial} requests {e.instrument!r}, which the "
+                raise InputError(f"trial {subject}/{trial} requests {e.instrument!r}, which the "
                                  f"tray lacks ({list(self.instruments)})")
         self._timeline = SurgeonTimeline(recording.signals, events, source, RATE_HZ,
                                          self.config.waiting_chunk)
@@ -292,10 +293,10 @@ class ScrubNurseEnv(gym.Env):
     def _check_action(self, action) -> int:
         a = np.asarray(action)
         if a.shape != () or not np.issubdtype(a.dtype, np.integer) or isinstance(action, bool):
-            raise ValueError(f"action must be one integer in [0, {self.action_space.n}) "
+            raise InputError(f"action must be one integer in [0, {self.action_space.n}) "
                              f"(0 noop, 1 cancel, 2 prepare, 3+j fetch instruments[j]), got {action!r}")
         if not 0 <= int(a) < self.action_space.n:
-            raise ValueError(f"action {int(a)} out of range [0, {self.action_space.n}): 0 noop, "
+            raise InputError(f"action {int(a)} out of range [0, {self.action_space.n}): 0 noop, "
                              f"1 cancel, 2 prepare, 3..{self.action_space.n - 1} fetch {list(self.instruments)}")
         return int(a)
 
@@ -359,9 +360,9 @@ class ScrubNurseEnv(gym.Env):
 
     def step(self, action):
         if self._timeline is None:
-            raise ValueError("step called before reset")
+            raise InputError("step called before reset")
         if self._timeline.done:
-            raise ValueError("step called after the episode ended; call reset")
+            raise InputError("step called after the episode ended; call reset")
         action = self._check_action(action)
         ctl, tl, cfg = self.controller, self._timeline, self.config
         self._apply(action, self.data.time)
@@ -397,7 +398,7 @@ class ScrubNurseEnv(gym.Env):
     def request_log(self) -> list[dict]:
         """Every request of the episode so far, served or not (``SurgeonTimeline.summary``)."""
         if self._timeline is None:
-            raise ValueError("request_log called before reset")
+            raise InputError("request_log called before reset")
         return self._timeline.summary()
 
     # ------------------------------------------------------------------ observation, info

@@ -25,6 +25,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from ttsnet.errors import ConfigError
 
 
 @dataclass(frozen=True)
@@ -49,15 +50,15 @@ class ProcedureGrammar:
                  self.p_dissection_scissors, self.p_third_layer, self.p_layer_forceps,
                  self.p_layer_scissors]
         if any(not 0.0 <= p <= 1.0 for p in probs):
-            raise ValueError(f"ProcedureGrammar: probabilities must lie in [0, 1], got {probs}")
+            raise ConfigError(f"ProcedureGrammar: probabilities must lie in [0, 1], got {probs}")
         if len(self.hemostat_counts) != len(self.hemostat_probs) or not self.hemostat_counts:
-            raise ValueError("ProcedureGrammar: hemostat_counts and hemostat_probs differ in length")
+            raise ConfigError("ProcedureGrammar: hemostat_counts and hemostat_probs differ in length")
         if min(self.hemostat_counts) < 1 or abs(sum(self.hemostat_probs) - 1.0) > 1e-9 \
                 or min(self.hemostat_probs) < 0:
-            raise ValueError("ProcedureGrammar: hemostat_counts must be >= 1 and hemostat_probs "
+            raise ConfigError("ProcedureGrammar: hemostat_counts must be >= 1 and hemostat_probs "
                              "a probability vector")
         if self.preference_concentration <= 0:
-            raise ValueError("ProcedureGrammar: preference_concentration must be > 0")
+            raise ConfigError("ProcedureGrammar: preference_concentration must be > 0")
 
 
 @dataclass(frozen=True)

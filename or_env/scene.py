@@ -19,6 +19,7 @@ import mujoco
 import numpy as np
 
 from controllers.handover import ArmBinding, Item
+from ttsnet.errors import InputError
 
 ROOM_XML = "operating_room.xml"
 ARM_XML = "ur5e.xml"
@@ -34,17 +35,17 @@ _FORBIDDEN_PREFIXES = ("surgeon_", "patient_", "table_", "anaesthesia", "pedesta
 def asset_path(name: str) -> Path:
     """Path of an asset file (e.g. ``"operating_room.xml"``) in the installed package data."""
     if not isinstance(name, str) or not name or "/" in name or "\\" in name:
-        raise ValueError(f"asset_path: expected a file name like 'operating_room.xml', got {name!r}")
+        raise InputError(f"asset_path: expected a file name like 'operating_room.xml', got {name!r}")
     path = Path(str(importlib.resources.files("or_env.assets").joinpath(name)))
     if not path.is_file():
-        raise ValueError(f"asset_path: no asset {name!r} in {path.parent}")
+        raise InputError(f"asset_path: no asset {name!r} in {path.parent}")
     return path
 
 
 def instrument_kind(body_name: str) -> str:
     """``instrument_hemostat2`` -> ``hemostat`` (the replicate index is dropped)."""
     if not body_name.startswith(INSTRUMENT_PREFIX):
-        raise ValueError(f"{body_name!r} is not an instrument body (prefix {INSTRUMENT_PREFIX!r})")
+        raise InputError(f"{body_name!r} is not an instrument body (prefix {INSTRUMENT_PREFIX!r})")
     return re.sub(r"\d+$", "", body_name[len(INSTRUMENT_PREFIX):])
 
 
@@ -73,7 +74,7 @@ def load_arm() -> mujoco.MjModel:
 def _id(model, objtype, name: str) -> int:
     i = mujoco.mj_name2id(model, objtype, name)
     if i < 0:
-        raise ValueError(f"the room model has no {objtype.name[6:].lower()} named {name!r}")
+        raise InputError(f"the room model has no {objtype.name[6:].lower()} named {name!r}")
     return i
 
 
@@ -130,7 +131,7 @@ class Room:
                 slot_grip=(data.site_xpos[grip].copy(), data.site_xmat[grip].reshape(3, 3).copy()),
             ))
         if not items:
-            raise ValueError(f"{ROOM_XML} has no instrument bodies (prefix {INSTRUMENT_PREFIX!r})")
+            raise InputError(f"{ROOM_XML} has no instrument bodies (prefix {INSTRUMENT_PREFIX!r})")
         self.items: tuple[Item, ...] = tuple(items)
         self.hand_welds = np.array([_id(m, obj.mjOBJ_EQUALITY, f"hand_{it.name}") for it in items])
         self.item_qpos = np.array([m.jnt_qposadr[m.body_jntadr[it.body]] for it in items])
@@ -217,7 +218,7 @@ class Tray:
 
     def set(self, item: Item, where: str) -> None:
         if where not in (TRAY, ROBOT, HAND, BASIN):
-            raise ValueError(f"Tray.set: unknown location {where!r}")
+            raise InputError(f"Tray.set: unknown location {where!r}")
         self.where[self.index(item)] = where
 
     def sync_robot(self, held: Item | None) -> None:

@@ -22,11 +22,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import functools
+
 import numpy as np
 
 from or_env.channels import CHANNEL_NAMES, CHANNELS, INSTRUMENTS, RATE_HZ
 from or_env.procedure import ProcedureGrammar, sample_preferences, sample_requests
 from ttsnet.corpus import Corpus, Event, Recording
+from ttsnet.errors import ConfigError, InputError
 
 _CH = {name: i for i, name in enumerate(CHANNEL_NAMES)}
 _EMG = [_CH[f"myo.emg_{i}"] for i in range(1, 9)]
@@ -123,26 +126,26 @@ class SurgeonConfig:
 
     def __post_init__(self) -> None:
         if not isinstance(self.n_subjects, int) or self.n_subjects < 1:
-            raise ValueError(f"SurgeonConfig.n_subjects must be a positive integer, got {self.n_subjects!r}")
+            raise ConfigError(f"SurgeonConfig.n_subjects must be a positive integer, got {self.n_subjects!r}")
         if not isinstance(self.n_trials, int) or self.n_trials < 1:
-            raise ValueError(f"SurgeonConfig.n_trials must be a positive integer, got {self.n_trials!r}")
+            raise ConfigError(f"SurgeonConfig.n_trials must be a positive integer, got {self.n_trials!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
-            raise ValueError(f"SurgeonConfig.seed must be a non-negative integer, got {self.seed!r}")
+            raise ConfigError(f"SurgeonConfig.seed must be a non-negative integer, got {self.seed!r}")
         if self.difficulty not in DIFFICULTIES:
-            raise ValueError(f"SurgeonConfig.difficulty must be one of {sorted(DIFFICULTIES)}, "
+            raise ConfigError(f"SurgeonConfig.difficulty must be one of {sorted(DIFFICULTIES)}, "
                              f"got {self.difficulty!r}")
         lo, hi = self.event_frames
         if not 4 <= lo <= hi:
-            raise ValueError(f"SurgeonConfig.event_frames must satisfy 4 <= lo <= hi, got {self.event_frames}")
+            raise ConfigError(f"SurgeonConfig.event_frames must satisfy 4 <= lo <= hi, got {self.event_frames}")
         olo, ohi = self.operating_frames
         if olo < 2 * hi + 3 * _KEEP_MARGIN or ohi < olo:
-            raise ValueError("SurgeonConfig.operating_frames must fit two keep events with margins "
+            raise ConfigError("SurgeonConfig.operating_frames must fit two keep events with margins "
                              f"(lo >= {2 * hi + 3 * _KEEP_MARGIN}), got {self.operating_frames}")
         if not 8 <= self.handover_frames[0] <= self.handover_frames[1]:
-            raise ValueError(f"SurgeonConfig.handover_frames must satisfy 8 <= lo <= hi, "
+            raise ConfigError(f"SurgeonConfig.handover_frames must satisfy 8 <= lo <= hi, "
                              f"got {self.handover_frames}")
         if not 0.0 <= self.p_second_keep <= 1.0:
-            raise ValueError("SurgeonConfig.p_second_keep must lie in [0, 1]")
+            raise ConfigError("SurgeonConfig.p_second_keep must lie in [0, 1]")
 
 
 @dataclass(frozen=True)
@@ -297,7 +300,7 @@ class SyntheticSurgeon:
 
     def __init__(self, config: SurgeonConfig = SurgeonConfig()):
         if not isinstance(config, SurgeonConfig):
-            raise ValueError(f"SyntheticSurgeon needs a SurgeonConfig, got {type(config).__name__}")
+            raise InputError(f"SyntheticSurgeon needs a SurgeonConfig, got {type(config).__name__}")
         self.config = config
         self.difficulty = DIFFICULTIES[config.difficulty]
         width = max(2, len(str(config.n_subjects)))
@@ -327,14 +330,24 @@ class SyntheticSurgeon:
 
         ``trial`` counts from 1; :meth:`corpus` uses trials 1..n_trials, later ones also work.
         """
+        recording, events, _ = self.trial_with_speech(subject, trial)
+        return recording, events
+
+    def trial_with_speech(self, subject: str, trial: int) -> tuple[Recording, list[Event], dict[int, int]]:
+        """:meth:`trial` and which requests the surgeon names aloud, and when.
+
+        The third item maps the first frame of each give event whose instrument is said aloud
+        to the frames after that first frame at which the name has been said (the utterance's
+        end; it may lie past the event's end). Requests missing from it are not named.
+        """
         if isinstance(trial, bool) or not isinstance(trial, (int, np.integer)) or trial < 1:
-            raise ValueError(f"trial must be an integer >= 1, got {trial!r}")
+            raise InputError(f"trial must be an integer >= 1, got {trial!r}")
         style, prefs = self._subject(subject)
         rng = np.random.default_rng([self.config.seed, self._ids.index(subject) + 1, int(trial), 1])
         requests = sample_requests(rng, prefs, self.config.grammar)
-        lat, events = self._timeline(rng, style, subject, int(trial), requests)
+        lat, events, said = self._timeline(rng, style, subject, int(trial), requests)
         signals = self._observe(rng, style, lat, trial_variation=True)
-        return Recording(subject, int(trial), signals), events
+        return Recording(subject, int(trial), signals), events, said
 
     def corpus(self) -> Corpus:
         """All subjects x trials 1..n_trials as a :class:`Corpus`."""
@@ -354,9 +367,9 @@ class SyntheticSurgeon:
         (no trial offset, no drift), so the first frame can differ slightly from the recording's.
         """
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
-            raise ValueError(f"waiting_frames: n must be a non-negative integer, got {n!r}")
+            raise InputError(f"waiting_frames: n must be a non-negative integer, got {n!r}")
         if not isinstance(rng, np.random.Generator):
-            raise ValueError("waiting_frames: rng must be a numpy.random.Generator")
+            raise InputError("waiting_frames: rng must be a numpy.random.Generator")
         style, _ = self._subject(subject)
         n = int(n)
         if n == 0:
@@ -372,7 +385,7 @@ class SyntheticSurgeon:
     # ------------------------------------------------------------------ internals
     def _subject(self, subject: str):
         if subject not in self._ids:
-            raise ValueError(f"unknown subject {subject!r}; this surgeon has {self._ids[0]}.."
+            raise InputError(f"unknown subject {subject!r}; this surgeon has {self._ids[0]}.."
                              f"{self._ids[-1]}")
         if subject not in self._styles:
             rng = np.random.default_rng([self.config.seed, self._ids.index(subject) + 1, 0, 0])
@@ -505,6 +518,9 @@ class SyntheticSurgeon:
         ])
         request_speech = _bumps(n, t_speech[use["speech"]], 2.0,
                                 t_speech[use["speech"]] + speech_len[use["speech"]], 2.0, 1.0)
+        # the name has been said once the speech bump has fallen (2 frames after its offset)
+        said = {int(g): int(np.ceil(t + length + 2.0 - g)) for g, t, length, spoken
+                in zip(gs, t_speech, speech_len, use["speech"]) if spoken}
         own_talk = _bumps(n, talk_on[talk_self], 2.0, (talk_on + t_len)[talk_self], 2.0, 1.0)
         other_talk = _bumps(n, talk_on[~talk_self], 2.0, (talk_on + t_len)[~talk_self], 2.0, 1.0)
         request = _bumps(n, gs, 6.0, recv, 6.0, 1.0)
@@ -513,7 +529,7 @@ class SyntheticSurgeon:
                        work=1.0 - idle, reach_other=reach_other,
                        own_speech=np.maximum(request_speech, own_talk), other_speech=other_talk,
                        request=request)
-        return lat, events
+        return lat, events, said
 
     def _observe(self, rng, st: SubjectStyle, lat: _Latents, trial_variation: bool) -> np.ndarray:
         """Sensor model: (n x 50) quantised, clipped signals with NaN dropout runs."""
@@ -629,3 +645,14 @@ class SyntheticSurgeon:
         for s, length, c in zip(rng.integers(0, n, k), rng.integers(5, 41, k),
                                 rng.choice(_EEG, k)):
             x[s:s + length, c] = np.nan
+
+
+@functools.lru_cache(maxsize=4)
+def default_corpus(seed: int = 0) -> Corpus:
+    """The default synthetic corpus (12 subjects x 5 trials, default difficulty) for ``seed``.
+
+    Every experiment, benchmark and the demo take their corpus from here, so there is one
+    definition of "the default corpus"; it is cached per process (the result is deterministic).
+    Treat it as read-only.
+    """
+    return SyntheticSurgeon(SurgeonConfig(seed=seed)).corpus()

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import imageio.v2 as imageio
 import numpy as np
+from ttsnet.errors import InputError
 
 
 class VideoWriter:
@@ -18,9 +19,9 @@ class VideoWriter:
         self.path = Path(path)
         suffix = self.path.suffix.lower()
         if suffix not in (".mp4", ".gif"):
-            raise ValueError(f"write_video: {str(self.path)!r} must end in .mp4 or .gif")
+            raise InputError(f"write_video: {str(self.path)!r} must end in .mp4 or .gif")
         if not fps > 0:
-            raise ValueError(f"write_video: fps must be > 0, got {fps}")
+            raise InputError(f"write_video: fps must be > 0, got {fps}")
         self._gif = suffix == ".gif"
         self.fps, self.count, self._shape = fps, 0, None
         self._frames: list[np.ndarray] = []
@@ -32,7 +33,7 @@ class VideoWriter:
         if self._shape is None:
             self._shape = f.shape
         if f.dtype != np.uint8 or f.ndim != 3 or f.shape[2] != 3 or f.shape != self._shape:
-            raise ValueError(f"write_video: frame {self.count} must be an H x W x 3 uint8 image like "
+            raise InputError(f"write_video: frame {self.count} must be an H x W x 3 uint8 image like "
                              f"frame 0 {self._shape}, got {f.shape} {f.dtype}")
         if self._gif:
             self._frames.append(f)
@@ -50,7 +51,7 @@ class VideoWriter:
             self._writer.close()
             self._writer = None
         if self.count == 0:
-            raise ValueError("write_video: no frames")
+            raise InputError("write_video: no frames")
         if self._gif:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             imageio.mimsave(self.path, self._frames, duration=1000.0 / self.fps, loop=0)

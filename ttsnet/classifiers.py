@@ -16,6 +16,7 @@ from sklearn.model_selection import GridSearchCV, StratifiedKFold
 from sklearn.naive_bayes import GaussianNB
 from sklearn.svm import SVC
 from sklearn.tree import DecisionTreeClassifier
+from ttsnet.errors import InputError
 
 CLASSIFIERS = ("naive_bayes", "svm", "decision_tree", "random_forest", "extra_trees", "adaboost")
 
@@ -49,7 +50,7 @@ def make_classifier(name: str, random_state: int) -> tuple[BaseEstimator, dict[s
             "n_estimators": [50, 100],
             "learning_rate": [0.3, 1.0],
         }
-    raise ValueError(f"unknown classifier {name!r}; expected one of {', '.join(CLASSIFIERS)}")
+    raise InputError(f"unknown classifier {name!r}; expected one of {', '.join(CLASSIFIERS)}")
 
 
 def best_params(name: str, X: np.ndarray, y: np.ndarray, random_state: int, cv: int = 5,

@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Callable, Iterable
 
 import numpy as np
+from ttsnet.errors import CorpusError
 
 LABELS = ("keep", "give")  # class index 0 = keep (turn-keeping), 1 = give (turn-giving)
 
@@ -104,12 +105,12 @@ class Corpus:
         for e in evs:
             rec = self.recordings.get(e.key)
             if rec is None:
-                raise ValueError(
+                raise CorpusError(
                     f"event {e.subject}/{e.trial} [{e.start}, {e.end}): the corpus has no signals "
                     "for this recording (loaded without signals.csv?)"
                 )
             if e.end > rec.n_frames:
-                raise ValueError(
+                raise CorpusError(
                     f"event {e.subject}/{e.trial} [{e.start}, {e.end}) ends after the recording "
                     f"({rec.n_frames} frames)"
                 )
@@ -141,10 +142,10 @@ class Corpus:
         recs = {}
         for key, rec in self.recordings.items():
             if key not in signals:
-                raise ValueError(f"with_signals: no signals given for recording {key}")
+                raise CorpusError(f"with_signals: no signals given for recording {key}")
             x = np.asarray(signals[key], dtype=np.float64)
             if x.ndim != 2 or x.shape[0] != rec.n_frames:
-                raise ValueError(
+                raise CorpusError(
                     f"with_signals: recording {key} needs ({rec.n_frames}, M) signals, got {x.shape}"
                 )
             recs[key] = Recording(rec.subject, rec.trial, x)
@@ -196,13 +197,13 @@ class Corpus:
                 where = f"recording {key[0]}/{key[1]}"
                 _check_subject_id(rec.subject, where)
                 if key != (rec.subject, rec.trial):
-                    raise ValueError(f"{where}: stored under key {key} but is {rec.subject}/{rec.trial}")
+                    raise CorpusError(f"{where}: stored under key {key} but is {rec.subject}/{rec.trial}")
                 x = rec.signals
                 if not isinstance(x, np.ndarray) or x.ndim != 2 or x.shape[1] != len(self.channels):
-                    raise ValueError(f"{where}: signals must be (L, {len(self.channels)}) arrays, "
+                    raise CorpusError(f"{where}: signals must be (L, {len(self.channels)}) arrays, "
                                      f"got {getattr(x, 'shape', type(x))}")
                 if np.isinf(x).any():
-                    raise ValueError(f"{where}: signals contain infinite values")
+                    raise CorpusError(f"{where}: signals contain infinite values")
                 lengths[key] = x.shape[0]
         for i, e in enumerate(self.events):
             _check_subject_id(e.subject, f"event {i}")
@@ -212,26 +213,26 @@ class Corpus:
 # --------------------------------------------------------------------------- validation
 def _check_subject_id(subject, where: str) -> None:
     if not isinstance(subject, str) or not subject:
-        raise ValueError(f"{where}: field 'subject': expected a non-empty string, got {subject!r}")
+        raise CorpusError(f"{where}: field 'subject': expected a non-empty string, got {subject!r}")
     if any(c in subject for c in _FORBIDDEN_ID_CHARS):
-        raise ValueError(f"{where}: field 'subject': {subject!r} contains a comma, quote or newline")
+        raise CorpusError(f"{where}: field 'subject': {subject!r} contains a comma, quote or newline")
 
 
 def _check_meta(rate_hz, channels, instruments, where: str) -> None:
     if isinstance(rate_hz, bool) or not isinstance(rate_hz, (int, float)) \
             or not math.isfinite(rate_hz) or rate_hz <= 0:
-        raise ValueError(f"{where}: field 'rate_hz': expected a positive number, got {rate_hz!r}")
+        raise CorpusError(f"{where}: field 'rate_hz': expected a positive number, got {rate_hz!r}")
     for name, values, allow_empty in (("channels", channels, False), ("instruments", instruments, True)):
         if not isinstance(values, (list, tuple)) or (not values and not allow_empty):
-            raise ValueError(f"{where}: field '{name}': expected a non-empty list of names, "
+            raise CorpusError(f"{where}: field '{name}': expected a non-empty list of names, "
                              f"got {values!r}")
         for v in values:
             if not isinstance(v, str) or not v.strip() or any(c in v for c in _FORBIDDEN_ID_CHARS):
-                raise ValueError(f"{where}: field '{name}': {v!r} is not a valid name "
+                raise CorpusError(f"{where}: field '{name}': {v!r} is not a valid name "
                                  "(non-empty string without comma, quote or newline)")
         dup = [v for v, n in Counter(values).items() if n > 1]
         if dup:
-            raise ValueError(f"{where}: field '{name}': duplicate name {dup[0]!r}")
+            raise CorpusError(f"{where}: field '{name}': duplicate name {dup[0]!r}")
 
 
 def _check_events(events: list[Event], instruments, lengths: dict | None,
@@ -240,26 +241,26 @@ def _check_events(events: list[Event], instruments, lengths: dict | None,
     known = set(instruments)
     for i, e in enumerate(events):
         if isinstance(e.trial, bool) or not isinstance(e.trial, (int, np.integer)):
-            raise ValueError(f"{where(i)}: field 'trial': expected an integer, got {e.trial!r}")
+            raise CorpusError(f"{where(i)}: field 'trial': expected an integer, got {e.trial!r}")
         if e.start < 0:
-            raise ValueError(f"{where(i)}: field 'start_frame': must be >= 0, got {e.start}")
+            raise CorpusError(f"{where(i)}: field 'start_frame': must be >= 0, got {e.start}")
         if e.end <= e.start:
-            raise ValueError(f"{where(i)}: field 'end_frame': must be > start_frame ({e.start}), "
+            raise CorpusError(f"{where(i)}: field 'end_frame': must be > start_frame ({e.start}), "
                              f"got {e.end}")
         if e.label not in LABELS:
-            raise ValueError(f"{where(i)}: field 'label': expected one of {LABELS}, got {e.label!r}")
+            raise CorpusError(f"{where(i)}: field 'label': expected one of {LABELS}, got {e.label!r}")
         if e.label == "keep" and e.instrument is not None:
-            raise ValueError(f"{where(i)}: field 'instrument': must be empty for a keep event, "
+            raise CorpusError(f"{where(i)}: field 'instrument': must be empty for a keep event, "
                              f"got {e.instrument!r}")
         if e.instrument is not None and e.instrument not in known:
-            raise ValueError(f"{where(i)}: field 'instrument': unknown instrument {e.instrument!r}; "
+            raise CorpusError(f"{where(i)}: field 'instrument': unknown instrument {e.instrument!r}; "
                              f"meta.json lists {list(instruments)}")
         if lengths is not None:
             if e.key not in lengths:
-                raise ValueError(f"{where(i)}: field 'subject'/'trial': no signals for recording "
+                raise CorpusError(f"{where(i)}: field 'subject'/'trial': no signals for recording "
                                  f"{e.subject}/{e.trial} in {SIGNALS_FILE}")
             if e.end > lengths[e.key]:
-                raise ValueError(f"{where(i)}: field 'end_frame': {e.end} is outside the signal "
+                raise CorpusError(f"{where(i)}: field 'end_frame': {e.end} is outside the signal "
                                  f"(recording {e.subject}/{e.trial} has {lengths[e.key]} frames)")
     order = sorted(range(len(events)), key=lambda i: (events[i].subject, events[i].trial,
                                                       events[i].start, events[i].end))
@@ -267,7 +268,7 @@ def _check_events(events: list[Event], instruments, lengths: dict | None,
         ea, eb = events[a], events[b]
         if ea.key == eb.key and eb.start < ea.end:
             first, second = sorted((a, b))
-            raise ValueError(f"{where(second)}: field 'start_frame': event "
+            raise CorpusError(f"{where(second)}: field 'start_frame': event "
                              f"[{events[second].start}, {events[second].end}) overlaps "
                              f"[{events[first].start}, {events[first].end}) ({where(first)})")
 
@@ -276,16 +277,16 @@ def _check_events(events: list[Event], instruments, lengths: dict | None,
 def _read_meta(path: Path) -> tuple[float, list[str], list[str]]:
     fname = path / META_FILE
     if not fname.is_file():
-        raise ValueError(f"{fname}: missing file (a corpus directory needs {META_FILE})")
+        raise CorpusError(f"{fname}: missing file (a corpus directory needs {META_FILE})")
     try:
         meta = json.loads(fname.read_text(encoding="utf-8"))
     except json.JSONDecodeError as exc:
-        raise ValueError(f"{fname}: line {exc.lineno}: invalid JSON: {exc.msg}") from None
+        raise CorpusError(f"{fname}: line {exc.lineno}: invalid JSON: {exc.msg}") from None
     if not isinstance(meta, dict):
-        raise ValueError(f"{fname}: line 1: expected a JSON object")
+        raise CorpusError(f"{fname}: line 1: expected a JSON object")
     for key in ("rate_hz", "channels", "instruments"):
         if key not in meta:
-            raise ValueError(f"{fname}: field '{key}': missing")
+            raise CorpusError(f"{fname}: field '{key}': missing")
     _check_meta(meta["rate_hz"], meta["channels"], meta["instruments"], where=str(fname))
     return float(meta["rate_hz"]), list(meta["channels"]), list(meta["instruments"])
 
@@ -294,26 +295,26 @@ def _parse_int(text: str, fname: Path, line: int, name: str) -> int:
     try:
         return int(text)
     except ValueError:
-        raise ValueError(f"{fname}: line {line}: field '{name}': expected an integer, "
+        raise CorpusError(f"{fname}: line {line}: field '{name}': expected an integer, "
                          f"got {text!r}") from None
 
 
 def _read_events(path: Path, instruments: list[str]) -> tuple[list[Event], list[int]]:
     fname = path / EVENTS_FILE
     if not fname.is_file():
-        raise ValueError(f"{fname}: missing file (a corpus directory needs {EVENTS_FILE})")
+        raise CorpusError(f"{fname}: missing file (a corpus directory needs {EVENTS_FILE})")
     with open(fname, newline="", encoding="utf-8") as fh:
         rows = list(csv.reader(fh))
     if not rows:
-        raise ValueError(f"{fname}: line 1: empty file, expected header {','.join(EVENT_COLUMNS)}")
+        raise CorpusError(f"{fname}: line 1: empty file, expected header {','.join(EVENT_COLUMNS)}")
     header = [h.strip() for h in rows[0]]
     for col in EVENT_COLUMNS:
         if col not in header:
-            raise ValueError(f"{fname}: line 1: missing column '{col}' "
+            raise CorpusError(f"{fname}: line 1: missing column '{col}' "
                              f"(expected header {','.join(EVENT_COLUMNS)})")
     extra = [h for h in header if h not in EVENT_COLUMNS]
     if extra or len(header) != len(EVENT_COLUMNS):
-        raise ValueError(f"{fname}: line 1: unexpected or repeated column "
+        raise CorpusError(f"{fname}: line 1: unexpected or repeated column "
                          f"{(extra or header)[0]!r} (expected header {','.join(EVENT_COLUMNS)})")
     col = {name: header.index(name) for name in EVENT_COLUMNS}
     events, lines = [], []
@@ -321,7 +322,7 @@ def _read_events(path: Path, instruments: list[str]) -> tuple[list[Event], list[
         if not row:
             continue  # csv yields [] for blank lines
         if len(row) != len(header):
-            raise ValueError(f"{fname}: line {lineno}: expected {len(header)} fields, got {len(row)}")
+            raise CorpusError(f"{fname}: line {lineno}: expected {len(header)} fields, got {len(row)}")
         subject = row[col["subject"]]
         _check_subject_id(subject, f"{fname}: line {lineno}")
         trial = _parse_int(row[col["trial"]], fname, lineno, "trial")
@@ -347,7 +348,7 @@ def _diagnose_numbers(fname: Path, lines: list[str], names: list[str]) -> None:
     for i, text in enumerate(lines):
         fields = text.split(",")
         if len(fields) != len(names):
-            raise ValueError(f"{fname}: line {i + 2}: expected {len(names)} fields (subject, "
+            raise CorpusError(f"{fname}: line {i + 2}: expected {len(names)} fields (subject, "
                              f"trial, frame and {len(names) - 3} channels), got {len(fields)}")
         for j, value in enumerate(fields[1:], start=1):
             if value == "":
@@ -355,9 +356,9 @@ def _diagnose_numbers(fname: Path, lines: list[str], names: list[str]) -> None:
             try:
                 float(value)
             except ValueError:
-                raise ValueError(f"{fname}: line {i + 2}: field '{names[j]}': expected a number, "
+                raise CorpusError(f"{fname}: line {i + 2}: field '{names[j]}': expected a number, "
                                  f"got {value!r}") from None
-    raise ValueError(f"{fname}: could not parse the numeric columns")
+    raise CorpusError(f"{fname}: could not parse the numeric columns")
 
 
 def _read_signals(path: Path, channels: list[str]) -> dict[tuple[str, int], Recording]:
@@ -365,20 +366,20 @@ def _read_signals(path: Path, channels: list[str]) -> dict[tuple[str, int], Reco
     text = fname.read_text(encoding="utf-8")
     lines = text.splitlines()
     if not lines:
-        raise ValueError(f"{fname}: line 1: empty file, expected a header")
+        raise CorpusError(f"{fname}: line 1: empty file, expected a header")
     header = [h.strip() for h in lines[0].split(",")]
     names = list(SIGNAL_KEY_COLUMNS) + list(channels)
     for j, key in enumerate(SIGNAL_KEY_COLUMNS):
         if j >= len(header) or header[j] != key:
-            raise ValueError(f"{fname}: line 1: missing column '{key}' (the header must start "
+            raise CorpusError(f"{fname}: line 1: missing column '{key}' (the header must start "
                              f"with {','.join(SIGNAL_KEY_COLUMNS)})")
     n_ch = len(header) - len(SIGNAL_KEY_COLUMNS)
     if n_ch != len(channels):
-        raise ValueError(f"{fname}: line 1: channel count mismatch: {n_ch} channel columns, "
+        raise CorpusError(f"{fname}: line 1: channel count mismatch: {n_ch} channel columns, "
                          f"{META_FILE} lists {len(channels)} channels")
     for j, (got, want) in enumerate(zip(header[3:], channels), start=4):
         if got != want:
-            raise ValueError(f"{fname}: line 1: column {j} is '{got}', expected channel "
+            raise CorpusError(f"{fname}: line 1: column {j} is '{got}', expected channel "
                              f"'{want}' ({META_FILE} order)")
     body = lines[1:]
     while body and body[-1].strip() == "":
@@ -389,7 +390,7 @@ def _read_signals(path: Path, channels: list[str]) -> dict[tuple[str, int], Reco
     for i, s in enumerate(subjects):
         if not s or '"' in s:
             _check_subject_id(s, f"{fname}: line {i + 2}")
-            raise ValueError(f"{fname}: line {i + 2}: field 'subject': quoting is not supported")
+            raise CorpusError(f"{fname}: line {i + 2}: field 'subject': quoting is not supported")
     numeric = _fill_empty_fields("\n".join(body))
     try:
         values = np.loadtxt(io.StringIO(numeric), delimiter=",", usecols=range(1, len(names)),
@@ -402,12 +403,12 @@ def _read_signals(path: Path, channels: list[str]) -> dict[tuple[str, int], Reco
         bad = np.flatnonzero(~np.isfinite(col) | (col != np.round(col)) | (np.abs(col) > 2**53))
         if bad.size:
             i = int(bad[0])
-            raise ValueError(f"{fname}: line {i + 2}: field '{name}': expected an integer, got "
+            raise CorpusError(f"{fname}: line {i + 2}: field '{name}': expected an integer, got "
                              f"{body[i].split(',')[j + 1]!r}")
     inf = np.argwhere(np.isinf(values[:, 2:]))
     if inf.size:
         i, j = (int(v) for v in inf[0])
-        raise ValueError(f"{fname}: line {i + 2}: field '{channels[j]}': infinite value")
+        raise CorpusError(f"{fname}: line {i + 2}: field '{channels[j]}': infinite value")
     trial = keys[:, 0].astype(np.int64)
     frame = keys[:, 1].astype(np.int64)
     subj = np.array(subjects)
@@ -418,7 +419,7 @@ def _read_signals(path: Path, channels: list[str]) -> dict[tuple[str, int], Reco
     bad = np.flatnonzero(frame != expected)
     if bad.size:
         i = int(bad[0])
-        raise ValueError(f"{fname}: line {i + 2}: field 'frame': expected {expected[i]} "
+        raise CorpusError(f"{fname}: line {i + 2}: field 'frame': expected {expected[i]} "
                          f"(frames count from 0 without gaps within {subjects[i]}/{trial[i]}), "
                          f"got {frame[i]}")
     starts = np.flatnonzero(change)
@@ -427,7 +428,7 @@ def _read_signals(path: Path, channels: list[str]) -> dict[tuple[str, int], Reco
     for a, b in zip(starts, ends):
         key = (subjects[a], int(trial[a]))
         if key in recordings:
-            raise ValueError(f"{fname}: line {a + 2}: field 'subject'/'trial': rows of recording "
+            raise CorpusError(f"{fname}: line {a + 2}: field 'subject'/'trial': rows of recording "
                              f"{key[0]}/{key[1]} resume after other recordings (keep them together)")
         recordings[key] = Recording(key[0], key[1], np.ascontiguousarray(values[a:b, 2:]))
     return recordings
@@ -442,7 +443,7 @@ def load_corpus(path: str | Path, *, signals: bool = True) -> Corpus:
     """
     path = Path(path)
     if not path.is_dir():
-        raise ValueError(f"{path}: not a corpus directory")
+        raise CorpusError(f"{path}: not a corpus directory")
     rate_hz, channels, instruments = _read_meta(path)
     events, lines = _read_events(path, instruments)
     recordings: dict[tuple[str, int], Recording] = {}

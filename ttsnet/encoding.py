@@ -16,6 +16,7 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
+from ttsnet.errors import InputError
 
 
 class EventTooLongWarning(UserWarning):
@@ -25,7 +26,7 @@ class EventTooLongWarning(UserWarning):
 def level_neurons(n_levels: int, neurons_per_level: int, n_exc: int, seed: int) -> np.ndarray:
     """Draw the neuron groups: (n_levels x neurons_per_level) int32 excitatory indices."""
     if n_levels * neurons_per_level > n_exc:
-        raise ValueError(
+        raise InputError(
             f"{n_levels} levels x {neurons_per_level} neurons need {n_levels * neurons_per_level} "
             f"distinct excitatory neurons, the network has {n_exc}"
         )
@@ -60,10 +61,10 @@ def encode(levels: np.ndarray, groups: np.ndarray, t_ms: int) -> np.ndarray:
     """
     levels = np.asarray(levels)
     if levels.ndim != 1 or levels.size == 0:
-        raise ValueError(f"levels must be a non-empty 1-D sequence, got shape {levels.shape}")
+        raise InputError(f"levels must be a non-empty 1-D sequence, got shape {levels.shape}")
     n_levels, per = groups.shape
     if levels.min() < 0 or levels.max() >= n_levels:
-        raise ValueError(f"levels must lie in [0, {n_levels}), got [{levels.min()}, {levels.max()}]")
+        raise InputError(f"levels must lie in [0, {n_levels}), got [{levels.min()}, {levels.max()}]")
     levels = fit_length(levels, frames_that_fit(t_ms, per))
     frames = np.arange(levels.size)
     times = (frames[:, None] * per + np.arange(per)[None, :]).ravel()
@@ -74,5 +75,5 @@ def encode(levels: np.ndarray, groups: np.ndarray, t_ms: int) -> np.ndarray:
 def prefix_length(n_frames: int, tau: float) -> int:
     """Frames observed at fraction ``tau`` of an event: ceil(tau * L), at least one."""
     if not 0.0 < tau <= 1.0:
-        raise ValueError(f"tau must lie in (0, 1], got {tau!r}")
+        raise InputError(f"tau must lie in (0, 1], got {tau!r}")
     return max(1, int(np.ceil(tau * n_frames - 1e-9)))

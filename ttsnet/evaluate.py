@@ -26,6 +26,7 @@ from ttsnet.corpus import Corpus
 from ttsnet.encoding import prefix_length
 from ttsnet.model import TTSNetClassifier
 from ttsnet.preprocess import make_preprocessor
+from ttsnet.errors import ConfigError, InputError
 
 DEFAULT_TAUS = tuple(round(0.1 * k, 1) for k in range(1, 11))  # section VI.C: 10 % ... 100 %
 
@@ -54,16 +55,16 @@ class EvalConfig:
 
     def __post_init__(self):
         if not self.methods:
-            raise ValueError("methods: at least one method is needed")
+            raise ConfigError("methods: at least one method is needed")
         unknown = [m for m in self.methods if m not in METHODS]
         if unknown:
-            raise ValueError(f"methods: unknown {unknown}; known: {sorted(METHODS)}")
+            raise ConfigError(f"methods: unknown {unknown}; known: {sorted(METHODS)}")
         if not self.taus:
-            raise ValueError("taus: at least one tau is needed")
+            raise ConfigError("taus: at least one tau is needed")
         for tau in self.taus:
             prefix_length(1, tau)
         if self.max_folds is not None and self.max_folds < 1:
-            raise ValueError(f"max_folds must be >= 1 or None, got {self.max_folds}")
+            raise ConfigError(f"max_folds must be >= 1 or None, got {self.max_folds}")
 
 
 @dataclass
@@ -174,23 +175,23 @@ def run_fold(corpus: Corpus, held_out: str, config: EvalConfig) -> dict[str, dic
 def check_corpus_for_evaluation(corpus: Corpus) -> None:
     """Raise ValueError unless the corpus can be evaluated leave-one-subject-out."""
     if not corpus.recordings:
-        raise ValueError("corpus has no signals (signals.csv): turn-taking evaluation needs them")
+        raise InputError("corpus has no signals (signals.csv): turn-taking evaluation needs them")
     if len(corpus.subjects) < 2:
-        raise ValueError(f"leave-one-subject-out needs at least two subjects, corpus has {corpus.subjects}")
+        raise InputError(f"leave-one-subject-out needs at least two subjects, corpus has {corpus.subjects}")
     labels = {e.label for e in corpus.events}
     if labels != {"give", "keep"}:
-        raise ValueError(f"corpus events must include both give and keep, found {sorted(labels)}")
+        raise InputError(f"corpus events must include both give and keep, found {sorted(labels)}")
 
 
 def evaluate(corpus: Corpus, config: EvalConfig = EvalConfig(), n_jobs: int = 1,
              backend: str = "loky", scheduler: str | None = None, progress: bool = False) -> dict:
     """Run the protocol; returns the ``results.json`` dictionary (see ``ttsnet eval``)."""
-    from ttsnet.parallel import map_folds  # joblib / dask plumbing stays out of the science
+    from ttsnet.loso import run_folds  # joblib / dask plumbing stays out of the science
 
     check_corpus_for_evaluation(corpus)
     start = time.perf_counter()
     subjects = corpus.subjects[: config.max_folds] if config.max_folds else corpus.subjects
-    fold_scores = map_folds(run_fold, corpus, subjects, config, n_jobs=n_jobs, backend=backend,
+    fold_scores = run_folds(run_fold, corpus, subjects, config, n_jobs=n_jobs, backend=backend,
                             scheduler=scheduler, progress=progress)
     methods = {}
     for name in config.methods:

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import correlate1d
 from sklearn.feature_selection import chi2
+from ttsnet.errors import ConfigError, InputError
 
 FILTERS: tuple[str, ...] = ("identity", "sobel", "canny", "log", "gabor_1", "gabor_2")
 FILTER_LABELS: dict[str, str] = {"identity": "identity", "sobel": "Sobel", "canny": "Canny",
@@ -77,17 +78,17 @@ _CANNY_KERNEL = _gaussian_derivative(CANNY_SIGMA, 1)
 
 def _check_name(name: str) -> None:
     if name not in FILTERS:
-        raise ValueError(f"unknown filter {name!r}; expected one of {FILTERS}")
+        raise InputError(f"unknown filter {name!r}; expected one of {FILTERS}")
 
 
 def _check_signal(x, what: str) -> tuple[np.ndarray, bool]:
     a = np.asarray(x)
     if a.dtype.kind not in "fiub" or a.ndim not in (1, 2) or a.shape[0] == 0:
-        raise ValueError(f"{what}: expected a non-empty numeric (L,) or (L, M) array, got "
+        raise InputError(f"{what}: expected a non-empty numeric (L,) or (L, M) array, got "
                          f"shape {a.shape}, dtype {a.dtype}")
     a = a.astype(np.float64)
     if not np.isfinite(a).all():
-        raise ValueError(f"{what}: signal contains NaN or inf (preprocess it first)")
+        raise InputError(f"{what}: signal contains NaN or inf (preprocess it first)")
     return (a[:, None], True) if a.ndim == 1 else (a, False)
 
 
@@ -120,33 +121,33 @@ class FeatureSpec:
         _check_name(self.filter)
         if isinstance(self.channel, bool) or not isinstance(self.channel, (int, np.integer)) \
                 or self.channel < 0:
-            raise ValueError(f"FeatureSpec.channel must be a non-negative integer, got {self.channel!r}")
+            raise ConfigError(f"FeatureSpec.channel must be a non-negative integer, got {self.channel!r}")
 
     def name(self, channels) -> str:
         """Display name in the paper's Table 2 style, e.g. ``Epoc.gyro_y (LoG)``."""
         if self.channel >= len(channels):
-            raise ValueError(f"FeatureSpec channel {self.channel} out of range for "
+            raise InputError(f"FeatureSpec channel {self.channel} out of range for "
                              f"{len(channels)} channels")
         return f"{channels[self.channel]} ({FILTER_LABELS[self.filter]})"
 
 
 def _check_segments(segments, labels, channels) -> tuple[list[np.ndarray], np.ndarray]:
     if not isinstance(segments, (list, tuple)) or not segments:
-        raise ValueError("rank_features: segments must be a non-empty list of (L, M) arrays")
+        raise InputError("rank_features: segments must be a non-empty list of (L, M) arrays")
     m = len(channels)
     segs = []
     for i, s in enumerate(segments):
         a, was_1d = _check_signal(s, f"rank_features: segment {i}")
         if was_1d or a.shape[1] != m:
-            raise ValueError(f"rank_features: segment {i} has shape {np.shape(s)}, expected "
+            raise InputError(f"rank_features: segment {i} has shape {np.shape(s)}, expected "
                              f"(L, {m}) for {m} channels")
         segs.append(a)
     y = np.asarray(labels)
     if y.shape != (len(segs),) or y.dtype.kind not in "iub" or (y.size and y.min() < 0):
-        raise ValueError(f"rank_features: labels must be ({len(segs)},) non-negative integers, got "
+        raise InputError(f"rank_features: labels must be ({len(segs)},) non-negative integers, got "
                          f"shape {y.shape}, dtype {y.dtype}")
     if np.unique(y).size < 2:
-        raise ValueError("rank_features: labels need at least two classes")
+        raise InputError("rank_features: labels need at least two classes")
     return segs, y.astype(np.int64)
 
 
@@ -157,7 +158,7 @@ def rank_features(segments, labels, channels, *, n_levels: int = 8) -> list[tupl
     (0 = keep, 1 = give); ``channels``: the M channel names. See the module docstring.
     """
     if not isinstance(n_levels, int) or n_levels < 2:
-        raise ValueError(f"rank_features: n_levels must be an integer >= 2, got {n_levels!r}")
+        raise InputError(f"rank_features: n_levels must be an integer >= 2, got {n_levels!r}")
     segs, y = _check_segments(segments, labels, channels)
     m = len(channels)
     lengths = np.array([s.shape[0] for s in segs])
@@ -183,7 +184,7 @@ def rank_features(segments, labels, channels, *, n_levels: int = 8) -> list[tupl
 def select_features(segments, labels, channels, m: int = 10, *, n_levels: int = 8) -> list[FeatureSpec]:
     """The top ``m`` (channel, filter) features by chi-square (paper VI.B: m = 10)."""
     if not isinstance(m, int) or m < 1:
-        raise ValueError(f"select_features: m must be a positive integer, got {m!r}")
+        raise InputError(f"select_features: m must be a positive integer, got {m!r}")
     return [spec for spec, _ in rank_features(segments, labels, channels, n_levels=n_levels)[:m]]
 
 
@@ -201,14 +202,14 @@ def extract(segment: np.ndarray, specs: list[FeatureSpec]) -> np.ndarray:
     """Apply the selected features to one (L x M) segment: (L x len(specs)), in specs order."""
     a, was_1d = _check_signal(segment, "extract")
     if was_1d:
-        raise ValueError(f"extract: segment must be (L, M), got shape {np.shape(segment)}")
+        raise InputError(f"extract: segment must be (L, M), got shape {np.shape(segment)}")
     if not specs:
-        raise ValueError("extract: no features given")
+        raise InputError("extract: no features given")
     out = np.empty((a.shape[0], len(specs)))
     for name in {s.filter for s in specs}:
         idx = [i for i, s in enumerate(specs) if s.filter == name]
         cols = [specs[i].channel for i in idx]
         if max(cols) >= a.shape[1]:
-            raise ValueError(f"extract: channel {max(cols)} out of range for {a.shape[1]} channels")
+            raise InputError(f"extract: channel {max(cols)} out of range for {a.shape[1]} channels")
         out[:, idx] = apply_filter(a[:, cols], name)
     return out

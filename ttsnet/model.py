@@ -25,21 +25,25 @@ Early prediction from the first fraction ``tau`` of an event has two modes:
 from __future__ import annotations
 
 import json
+from numbers import Integral
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
-from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.base import BaseEstimator, ClassifierMixin, _fit_context
 from sklearn.preprocessing import StandardScaler
+from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
 
 from ttsnet import filters
 from ttsnet.classifiers import CLASSIFIERS, best_params, fit_classifier
 from ttsnet.encoding import encode, frames_that_fit, level_neurons, prefix_length
+from ttsnet.estimator_tags import event_list_tags
 from ttsnet.nhnf import AXES, nhnf
 from ttsnet.quantize import PercentileQuantizer
 from ttsnet.report import jsonable
 from ttsnet.snn import SNNConfig, SpikingNetwork
+from ttsnet.errors import InputError
 
 PARTIAL_MODES = ("continue", "prefix")
 _FORMAT_VERSION = 1
@@ -67,6 +71,24 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         n_jobs: joblib workers of the grid search.
     """
 
+    _parameter_constraints: dict = {
+        "n_features": [Interval(Integral, 1, None, closed="left")],
+        "n_levels": [Interval(Integral, 2, None, closed="left")],
+        "neurons_per_level": [Interval(Integral, 1, None, closed="left")],
+        "n_bins": [Interval(Integral, 1, None, closed="left")],
+        "nhnf_axis": [StrOptions(set(AXES))],
+        "classifier": [StrOptions(set(CLASSIFIERS))],
+        "kernels": [tuple, list],
+        "n_presentations": [Interval(Integral, 1, None, closed="left")],
+        "t_ms": [Interval(Integral, 1, None, closed="left")],
+        "partial_mode": [StrOptions(set(PARTIAL_MODES))],
+        "train_taus": ["array-like", None],
+        "feature_specs": [list, tuple, None],
+        "cv": [Interval(Integral, 2, None, closed="left")],
+        "random_state": [Interval(Integral, 0, None, closed="left")],
+        "n_jobs": [Integral, None],
+    }
+
     def __init__(self, n_features: int = 10, n_levels: int = 40, neurons_per_level: int = 5,
                  n_bins: int = 10, nhnf_axis: str = "neuron", classifier: str = "svm", kernels: tuple[str, str] = ("RS", "FS"),
                  n_presentations: int = 3600, t_ms: int = 250, partial_mode: str = "continue",
@@ -90,9 +112,14 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         self.n_jobs = n_jobs
 
     # ------------------------------------------------------------------ fitting
+    def __sklearn_tags__(self):
+        return event_list_tags(super().__sklearn_tags__())
+
+    @_fit_context(prefer_skip_nested_validation=True)
     def fit(self, X: Sequence[np.ndarray], y) -> "TTSNetClassifier":
         """Select features, train the SNN group with STDP, fit the base classifier."""
-        self._validate_params()
+        for tau in self.train_taus if self.train_taus is not None else ():
+            prefix_length(1, float(tau))
         X = check_events(X, None)
         y = self._encode_labels(y, len(X))
         self.n_features_in_ = X[0].shape[1]
@@ -103,7 +130,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
             self.feature_specs_ = list(self.feature_specs)
             for spec in self.feature_specs_:
                 if not 0 <= spec.channel < self.n_features_in_:
-                    raise ValueError(f"feature spec {spec} names channel {spec.channel}, "
+                    raise InputError(f"feature spec {spec} names channel {spec.channel}, "
                                      f"events have {self.n_features_in_} channels")
         features = [filters.extract(x, self.feature_specs_) for x in X]
         self.quantizer_ = PercentileQuantizer(self.n_levels).fit(features)
@@ -149,7 +176,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         X = check_events(X, self.n_features_in_)
         mode = self.partial_mode if mode is None else mode
         if mode not in PARTIAL_MODES:
-            raise ValueError(f"mode must be one of {PARTIAL_MODES}, got {mode!r}")
+            raise InputError(f"mode must be one of {PARTIAL_MODES}, got {mode!r}")
         prefix_length(1, tau)  # validates tau
         return self._responses(X, tau, mode)
 
@@ -196,27 +223,13 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         return spikes, np.full(len(levels), self.t_ms)
 
     # ------------------------------------------------------------------ helpers
-    def _validate_params(self) -> None:
-        if self.classifier not in CLASSIFIERS:
-            raise ValueError(f"classifier must be one of {CLASSIFIERS}, got {self.classifier!r}")
-        if self.nhnf_axis not in AXES:
-            raise ValueError(f"nhnf_axis must be one of {AXES}, got {self.nhnf_axis!r}")
-        if self.partial_mode not in PARTIAL_MODES:
-            raise ValueError(f"partial_mode must be one of {PARTIAL_MODES}, got {self.partial_mode!r}")
-        for name in ("n_features", "n_levels", "neurons_per_level", "n_bins", "n_presentations", "t_ms"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, np.integer)) or value < 1:
-                raise ValueError(f"{name} must be a positive integer, got {value!r}")
-        for tau in self.train_taus or ():
-            prefix_length(1, float(tau))
-
     def _encode_labels(self, y, n: int) -> np.ndarray:
         y = np.asarray(y)
         if y.shape != (n,):
-            raise ValueError(f"y must hold one label per event ({n}), got shape {y.shape}")
+            raise InputError(f"y must hold one label per event ({n}), got shape {y.shape}")
         self.classes_, encoded = np.unique(y, return_inverse=True)
         if self.classes_.size != 2:
-            raise ValueError(f"training needs exactly two classes (keep and give), got {self.classes_.tolist()}")
+            raise InputError(f"training needs exactly two classes (keep and give), got {self.classes_.tolist()}")
         return encoded.astype(np.int64)
 
     # -------------------------------------------------------------- persistence
@@ -255,10 +268,10 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         directory = Path(directory)
         meta_path = directory / "model.json"
         if not meta_path.is_file():
-            raise ValueError(f"{meta_path}: missing; not a saved TTSNet model directory")
+            raise InputError(f"{meta_path}: missing; not a saved TTSNet model directory")
         meta = json.loads(meta_path.read_text())
         if meta.get("format_version") != _FORMAT_VERSION:
-            raise ValueError(f"{meta_path}: format_version {meta.get('format_version')!r}, "
+            raise InputError(f"{meta_path}: format_version {meta.get('format_version')!r}, "
                              f"expected {_FORMAT_VERSION}")
         params = dict(meta["params"])
         params["kernels"] = tuple(params["kernels"])
@@ -299,22 +312,22 @@ def check_events(X, n_channels: int | None) -> list[np.ndarray]:
     """Validate a list of (frames x channels) events: non-empty, finite, one channel count
     (``n_channels`` when given); returns them as float64 arrays."""
     if isinstance(X, np.ndarray) and X.ndim == 2:
-        raise ValueError("X must be a list of (frames x channels) events, got one 2-D array")
+        raise InputError("X must be a list of (frames x channels) events, got one 2-D array")
     try:
         n = len(X)
     except TypeError:
-        raise ValueError(f"X must be a list of (frames x channels) arrays, got {type(X).__name__}") from None
+        raise InputError(f"X must be a list of (frames x channels) arrays, got {type(X).__name__}") from None
     if n == 0:
-        raise ValueError("X holds no events")
+        raise InputError("X holds no events")
     events = []
     for k, x in enumerate(X):
         x = np.asarray(x, dtype=np.float64)
         if x.ndim != 2 or x.shape[0] == 0:
-            raise ValueError(f"event {k}: expected a non-empty (frames x channels) array, got shape {x.shape}")
+            raise InputError(f"event {k}: expected a non-empty (frames x channels) array, got shape {x.shape}")
         if not np.all(np.isfinite(x)):
-            raise ValueError(f"event {k}: contains NaN or infinite values; preprocess (fill dropouts) first")
+            raise InputError(f"event {k}: contains NaN or infinite values; preprocess (fill dropouts) first")
         expected = n_channels if n_channels is not None else events[0].shape[1] if events else x.shape[1]
         if x.shape[1] != expected:
-            raise ValueError(f"event {k}: has {x.shape[1]} channels, expected {expected}")
+            raise InputError(f"event {k}: has {x.shape[1]} channels, expected {expected}")
         events.append(x)
     return events

@@ -39,6 +39,7 @@ from sklearn.utils.validation import check_is_fitted
 
 from ttsnet.corpus import Corpus
 from ttsnet.hmm_logging import quiet_hmmlearn
+from ttsnet.errors import InputError
 
 ORDER = 3  # previously requested instruments in one observation (section V.D)
 METHODS = ("hmm", "naive_bayes", "linear_svm", "rbf_svm", "decision_tree", "random_forest")
@@ -69,14 +70,14 @@ def trigram_dataset(
         padded = [0] * ORDER
         for position, name in enumerate(names):
             if name not in ids:
-                raise ValueError(
+                raise InputError(
                     f"subject {subject!r} trial {trial} request {position}: instrument {name!r} "
                     f"is not in the corpus instrument list {list(instruments)}")
             rows.append(padded[-ORDER:] + [ids[name]])
             padded.append(ids[name])
             subjects.append(str(subject))
     if not rows:
-        raise ValueError("no instrument requests: next-instrument prediction needs give events "
+        raise InputError("no instrument requests: next-instrument prediction needs give events "
                          "that name an instrument")
     table = np.asarray(rows, dtype=np.int64)
     return table[:, :ORDER], table[:, ORDER], np.asarray(subjects, dtype=object)
@@ -86,11 +87,11 @@ def history_trigram(handed_so_far: Sequence[str], instruments: Sequence[str]) ->
     """The (1, 3) observation after ``handed_so_far`` (names, oldest first) in the current trial."""
     ids = _instrument_ids(instruments)
     if isinstance(handed_so_far, str):
-        raise ValueError(f"handed_so_far must be a sequence of instrument names, "
+        raise InputError(f"handed_so_far must be a sequence of instrument names, "
                          f"got the single string {handed_so_far!r}")
     unknown = [name for name in handed_so_far if name not in ids]
     if unknown:
-        raise ValueError(f"unknown instrument name(s) {unknown}; expected names from "
+        raise InputError(f"unknown instrument name(s) {unknown}; expected names from "
                          f"{list(instruments)}")
     recent = [0] * ORDER + [ids[name] for name in handed_so_far]
     return np.asarray([recent[-ORDER:]], dtype=np.int64)
@@ -99,9 +100,9 @@ def history_trigram(handed_so_far: Sequence[str], instruments: Sequence[str]) ->
 def _instrument_ids(instruments: Sequence[str]) -> dict[str, int]:
     names = list(instruments)
     if not names:
-        raise ValueError("the instrument list is empty")
+        raise InputError("the instrument list is empty")
     if len(set(names)) != len(names):
-        raise ValueError(f"the instrument list has duplicate names: {names}")
+        raise InputError(f"the instrument list has duplicate names: {names}")
     return {name: index + 1 for index, name in enumerate(names)}
 
 
@@ -110,7 +111,7 @@ def random_oversample(y: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     the largest one (random over-sampling, section V.D). Sorted, so rows keep their order."""
     y = np.asarray(y)
     if y.ndim != 1 or y.size == 0:
-        raise ValueError(f"y must be a non-empty 1-D array, got shape {y.shape}")
+        raise InputError(f"y must be a non-empty 1-D array, got shape {y.shape}")
     classes, counts = np.unique(y, return_counts=True)
     extra = [rng.choice(np.flatnonzero(y == c), size=counts.max() - n, replace=True)
              for c, n in zip(classes, counts)]
@@ -121,7 +122,7 @@ def median_mad(values: Sequence[float]) -> tuple[float, float]:
     """Median and median absolute deviation from it (equation 16), unscaled."""
     values = np.asarray(values, dtype=np.float64)
     if values.size == 0 or not np.all(np.isfinite(values)):
-        raise ValueError(f"median/MAD needs finite values, got {values.tolist()}")
+        raise InputError(f"median/MAD needs finite values, got {values.tolist()}")
     median = float(np.median(values))
     return median, float(np.median(np.abs(values - median)))
 
@@ -130,27 +131,27 @@ def _validate_observations(X: Any, y: Any = None, groups: Any = None
                            ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
     X = np.asarray(X)
     if X.ndim != 2 or X.shape[0] == 0 or X.shape[1] == 0:
-        raise ValueError(f"X must be a non-empty 2-D array (observations x symbols), "
+        raise InputError(f"X must be a non-empty 2-D array (observations x symbols), "
                          f"got shape {X.shape}")
     if not np.issubdtype(X.dtype, np.integer):
         if not np.issubdtype(X.dtype, np.number) or not np.all(np.isfinite(X)) \
                 or np.any(X != np.round(X)):
-            raise ValueError("X must hold integer instrument ids (0 = none); found "
+            raise InputError("X must hold integer instrument ids (0 = none); found "
                              "non-integer or non-finite values")
     X = X.astype(np.int64)
     if X.min() < 0:
-        raise ValueError(f"X holds a negative instrument id ({X.min()}); ids are >= 0")
+        raise InputError(f"X holds a negative instrument id ({X.min()}); ids are >= 0")
     if y is not None:
         y = np.asarray(y)
         if y.shape != (X.shape[0],):
-            raise ValueError(f"y must have shape ({X.shape[0]},) to match X, got {y.shape}")
+            raise InputError(f"y must have shape ({X.shape[0]},) to match X, got {y.shape}")
         if not np.issubdtype(y.dtype, np.integer) or y.min() < 1:
-            raise ValueError("y must hold integer instrument ids >= 1")
+            raise InputError("y must hold integer instrument ids >= 1")
         y = y.astype(np.int64)
     if groups is not None:
         groups = np.asarray(groups)
         if groups.shape != (X.shape[0],):
-            raise ValueError(f"groups must have shape ({X.shape[0]},) to match X, "
+            raise InputError(f"groups must have shape ({X.shape[0]},) to match X, "
                              f"got {groups.shape}")
     return X, y, groups
 
@@ -301,7 +302,7 @@ class InstrumentHMM(ClassifierMixin, BaseEstimator):
                                    and self.n_symbols >= 2)
         bad = [name for name, ok in checks.items() if not ok]
         if bad:
-            raise ValueError(f"InstrumentHMM: invalid {', '.join(bad)} "
+            raise InputError(f"InstrumentHMM: invalid {', '.join(bad)} "
                              f"({', '.join(f'{b}={getattr(self, b)!r}' for b in bad)}); "
                              f"counts must be positive integers, tol and pseudocount > 0, "
                              f"n_symbols >= 2")
@@ -316,7 +317,7 @@ class InstrumentHMM(ClassifierMixin, BaseEstimator):
         largest = int(max(X.max(), y.max()))
         n_symbols = largest + 1 if self.n_symbols is None else int(self.n_symbols)
         if largest >= n_symbols:
-            raise ValueError(f"symbol {largest} is outside the alphabet 0..{n_symbols - 1} "
+            raise InputError(f"symbol {largest} is outside the alphabet 0..{n_symbols - 1} "
                              f"(n_symbols={n_symbols})")
         rng = np.random.default_rng(self.random_state)
         rows = random_oversample(y, rng) if self.oversample else np.arange(y.size)
@@ -365,11 +366,11 @@ class InstrumentHMM(ClassifierMixin, BaseEstimator):
             if score > best_score:
                 best, best_score = init, score
         if best is None:
-            raise ValueError(f"every one of the {self.n_restarts} HMM restarts ended with "
+            raise InputError(f"every one of the {self.n_restarts} HMM restarts ended with "
                              f"invalid parameters on {len(train)} training sequences")
         model = self._baum_welch(X[mine], best, n_symbols)
         if model is None:
-            raise ValueError(f"the selected HMM initialisation diverged when refitted on all "
+            raise InputError(f"the selected HMM initialisation diverged when refitted on all "
                              f"{mine.size} training sequences")
         history = model.monitor_.history
         converged = bool(model.monitor_.converged and (
@@ -405,7 +406,7 @@ class InstrumentHMM(ClassifierMixin, BaseEstimator):
         check_is_fitted(self, "hmms_")
         X, _, _ = _validate_observations(X)
         if X.max() >= self.n_symbols_:
-            raise ValueError(f"symbol {X.max()} is outside the alphabet 0..{self.n_symbols_ - 1} "
+            raise InputError(f"symbol {X.max()} is outside the alphabet 0..{self.n_symbols_ - 1} "
                              f"this model was fitted with")
         return np.column_stack([hmm_log_likelihood(m.startprob_, m.transmat_, m.emissionprob_, X)
                                 for m in self.hmms_])
@@ -443,7 +444,7 @@ class InstrumentHMM(ClassifierMixin, BaseEstimator):
         directory = Path(directory)
         for name in (_MODEL_FILE, _ARRAYS_FILE):
             if not (directory / name).is_file():
-                raise ValueError(f"{directory / name}: missing; not a saved InstrumentHMM")
+                raise InputError(f"{directory / name}: missing; not a saved InstrumentHMM")
         meta = json.loads((directory / _MODEL_FILE).read_text())
         model = cls(**meta["params"])
         with np.load(directory / _ARRAYS_FILE) as arrays:
@@ -451,7 +452,7 @@ class InstrumentHMM(ClassifierMixin, BaseEstimator):
         n_classes = len(meta["classes"])
         if not (start.shape[0] == trans.shape[0] == emit.shape[0] == n_classes
                 and emit.shape[2] == meta["n_symbols"]):
-            raise ValueError(f"{directory / _ARRAYS_FILE}: arrays do not match "
+            raise InputError(f"{directory / _ARRAYS_FILE}: arrays do not match "
                              f"{n_classes} classes x {meta['n_symbols']} symbols in {_MODEL_FILE}")
         model.classes_ = np.asarray(meta["classes"], dtype=np.int64)
         model.class_counts_ = np.asarray(meta["class_counts"], dtype=np.int64)
@@ -494,7 +495,7 @@ def make_baseline(name: str, n_symbols: int, random_state: int
     if name == "random_forest":
         return one_hot(RandomForestClassifier(n_estimators=100, random_state=random_state)), {
             "randomforestclassifier__max_depth": [4, 8, 16, 32]}
-    raise ValueError(f"unknown baseline {name!r}; expected one of {', '.join(BASELINES)}")
+    raise InputError(f"unknown baseline {name!r}; expected one of {', '.join(BASELINES)}")
 
 
 def _inner_groups(groups: np.ndarray, rows: np.ndarray) -> np.ndarray:
@@ -508,7 +509,7 @@ def fit_baseline(name: str, X: np.ndarray, y: np.ndarray, groups: np.ndarray, n_
     """Grid-search a baseline on the training split only (group-aware inner CV, weighted F1)."""
     X, y, groups = _validate_observations(X, y, groups)
     if groups is None or np.unique(y).size < 2:
-        raise ValueError(f"{name}: needs subject groups and at least two instruments in the "
+        raise InputError(f"{name}: needs subject groups and at least two instruments in the "
                          f"training split, got instruments {np.unique(y).tolist()}")
     rng = np.random.default_rng(random_state)
     rows = random_oversample(y, rng) if oversample else np.arange(y.size)
@@ -537,32 +538,32 @@ def evaluate_next_instrument(corpus: Corpus, methods: Sequence[str] = METHODS, s
     methods = list(methods)
     unknown = [m for m in methods if m not in METHODS]
     if unknown or not methods:
-        raise ValueError(f"unknown method(s) {unknown}; expected some of {', '.join(METHODS)}")
+        raise InputError(f"unknown method(s) {unknown}; expected some of {', '.join(METHODS)}")
     if len(set(methods)) != len(methods):
-        raise ValueError(f"methods listed twice: {methods}")
+        raise InputError(f"methods listed twice: {methods}")
     if isinstance(n_jobs, bool) or not isinstance(n_jobs, (int, np.integer)) \
             or (n_jobs < 1 and n_jobs != -1):
-        raise ValueError(f"n_jobs must be a positive integer or -1 (every core), got {n_jobs!r}")
+        raise InputError(f"n_jobs must be a positive integer or -1 (every core), got {n_jobs!r}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+        raise InputError(f"seed must be a non-negative integer, got {seed!r}")
     tunable = set(InstrumentHMM().get_params()) - {"n_symbols", "random_state"}
     if set(hmm_params or {}) - tunable:
-        raise ValueError(f"unknown hmm_params {sorted(set(hmm_params) - tunable)}; expected "
+        raise InputError(f"unknown hmm_params {sorted(set(hmm_params) - tunable)}; expected "
                          f"some of {sorted(tunable)}")
     sequences = corpus.instrument_sequences()
     X, y, groups = trigram_dataset(sequences, corpus.instruments)
     requested = np.unique(y)
     if requested.size < 2:
         name = corpus.instruments[requested[0] - 1]
-        raise ValueError(f"every request is for {name!r}: next-instrument prediction needs at "
+        raise InputError(f"every request is for {name!r}: next-instrument prediction needs at "
                          f"least two distinct requested instruments")
     subjects = sorted(set(groups))
     if len(subjects) < 2:
-        raise ValueError(f"leave-one-subject-out needs at least two subjects with instrument "
+        raise InputError(f"leave-one-subject-out needs at least two subjects with instrument "
                          f"requests; found {subjects}")
     for subject in subjects:
         if np.unique(y[groups != subject]).size < 2:
-            raise ValueError(f"without subject {subject!r} every request is for one "
+            raise InputError(f"without subject {subject!r} every request is for one "
                              f"instrument: that fold cannot train a classifier")
     n_symbols = len(corpus.instruments) + 1
     tasks = [(m, f) for m in methods for f in range(len(subjects))]
@@ -619,7 +620,7 @@ class NextInstrumentPredictor:
         self.instruments = list(instruments)
         _instrument_ids(self.instruments)
         if model.n_symbols_ != len(self.instruments) + 1:
-            raise ValueError(f"the model has {model.n_symbols_} symbols but "
+            raise InputError(f"the model has {model.n_symbols_} symbols but "
                              f"{len(self.instruments)} instruments + none make "
                              f"{len(self.instruments) + 1}")
         self.model = model
@@ -659,5 +660,5 @@ class NextInstrumentPredictor:
         """Read a predictor written by :meth:`save`."""
         path = Path(directory) / _PREDICTOR_FILE
         if not path.is_file():
-            raise ValueError(f"{path}: missing; not a saved NextInstrumentPredictor")
+            raise InputError(f"{path}: missing; not a saved NextInstrumentPredictor")
         return cls(InstrumentHMM.load(directory), json.loads(path.read_text())["instruments"])

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
+from ttsnet.errors import InputError
 
 AXES = ("neuron", "time")
 
@@ -53,13 +54,13 @@ def nhnf(batch, t_end, n_bins: int, axis: str = "neuron") -> np.ndarray:
     ``t_end`` is one window length in ms or one per input: spikes at or after it are ignored.
     """
     if not isinstance(n_bins, (int, np.integer)) or n_bins < 1:
-        raise ValueError(f"n_bins must be a positive integer, got {n_bins!r}")
+        raise InputError(f"n_bins must be a positive integer, got {n_bins!r}")
     if axis not in AXES:
-        raise ValueError(f"axis must be one of {AXES}, got {axis!r}")
+        raise InputError(f"axis must be one of {AXES}, got {axis!r}")
     n_inputs = len(batch)
     t_end = np.broadcast_to(np.asarray(t_end, dtype=np.int64), (n_inputs,)).copy()
     if np.any(t_end < 1):
-        raise ValueError("every window length t_end must be at least 1 ms")
+        raise InputError("every window length t_end must be at least 1 ms")
     return nhnf_csr(np.asarray(batch.offsets, np.int64), np.asarray(batch.times, np.int64),
                     np.asarray(batch.neurons, np.int64), t_end, int(n_bins), int(batch.n_neurons),
                     axis == "time")

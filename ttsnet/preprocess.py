@@ -23,11 +23,16 @@ transforms and the streaming step call the same kernels, so both give identical 
 
 from __future__ import annotations
 
+from numbers import Real
+
 import numpy as np
 from numba import njit
-from sklearn.base import BaseEstimator, TransformerMixin
+from sklearn.base import BaseEstimator, TransformerMixin, _fit_context
 from sklearn.pipeline import Pipeline
+from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
+from ttsnet.errors import InputError
+from ttsnet.sklearn_api import check_frames
 
 ZNORM_MODES = ("global", "recording", "causal")
 
@@ -95,18 +100,18 @@ def _running_z_kernel(x, prior, count, mean, m2, min_var):  # pragma: no cover -
 def _as_2d(x, name: str, finite: bool) -> tuple[np.ndarray, bool]:
     a = np.asarray(x)
     if a.dtype.kind not in "fiub":
-        raise ValueError(f"{name}: expected a numeric array, got dtype {a.dtype}")
+        raise InputError(f"{name}: expected a numeric array, got dtype {a.dtype}")
     a = a.astype(np.float64)
     was_1d = a.ndim == 1
     if was_1d:
         a = a[:, None]
     if a.ndim != 2:
-        raise ValueError(f"{name}: expected an (L,) or (L, M) array, got shape {a.shape}")
+        raise InputError(f"{name}: expected an (L,) or (L, M) array, got shape {a.shape}")
     if finite and not np.isfinite(a).all():
-        raise ValueError(f"{name}: input contains NaN or inf (fill dropouts first, e.g. with "
+        raise InputError(f"{name}: input contains NaN or inf (fill dropouts first, e.g. with "
                          "DropoutFiller)")
     if not finite and np.isinf(a).any():
-        raise ValueError(f"{name}: input contains inf")
+        raise InputError(f"{name}: input contains inf")
     return np.ascontiguousarray(a), was_1d
 
 
@@ -116,7 +121,7 @@ def fill_last(x: np.ndarray, initial) -> np.ndarray:
     a, was_1d = _as_2d(x, "fill_last", finite=False)
     init = np.broadcast_to(np.asarray(initial, dtype=np.float64), (a.shape[1],)).copy()
     if not np.isfinite(init).all():
-        raise ValueError("fill_last: initial values must be finite")
+        raise InputError("fill_last: initial values must be finite")
     out = _fill_kernel(a, init)
     return out[:, 0] if was_1d else out
 
@@ -138,7 +143,7 @@ def running_zscore(x: np.ndarray, prior_mean, prior_var, prior_frames: float = 2
     mean = np.broadcast_to(np.asarray(prior_mean, dtype=np.float64), (m,)).copy()
     var = np.broadcast_to(np.asarray(prior_var, dtype=np.float64), (m,)).copy()
     if prior_frames < 0 or not np.isfinite(mean).all() or not (var >= 0).all():
-        raise ValueError("running_zscore: prior_frames must be >= 0, prior mean finite and "
+        raise InputError("running_zscore: prior_frames must be >= 0, prior mean finite and "
                          "prior variance >= 0")
     floor = np.maximum(np.full(m, float(min_var)), 1e-12)
     out = _running_z_kernel(a, (float(prior_frames), mean, var), np.zeros(1), np.zeros(m),
@@ -148,84 +153,62 @@ def running_zscore(x: np.ndarray, prior_mean, prior_var, prior_frames: float = 2
 
 def _check_alpha(alpha) -> None:
     if not isinstance(alpha, (int, float)) or not 0.0 < float(alpha) <= 1.0:
-        raise ValueError(f"EWMA weight alpha must lie in (0, 1], got {alpha!r}")
+        raise InputError(f"EWMA weight alpha must lie in (0, 1], got {alpha!r}")
 
 
 # --------------------------------------------------------------------------- transformers
-def _as_list(X, name: str, n_features: int | None = None) -> tuple[list[np.ndarray], bool]:
-    """Normalise X (a 2-D array or a sequence of 2-D arrays) to a list; remember which."""
-    single = isinstance(X, np.ndarray) and X.ndim == 2
-    items = [X] if single else list(X) if isinstance(X, (list, tuple)) else None
-    if items is None:
-        raise ValueError(f"{name}: expected a list of (L, M) arrays or one (L, M) array, "
-                         f"got {type(X).__name__}")
-    if not items:
-        raise ValueError(f"{name}: got an empty list")
-    out = []
-    for i, x in enumerate(items):
-        a = np.asarray(x)
-        if a.ndim != 2 or a.dtype.kind not in "fiub":
-            raise ValueError(f"{name}: item {i} must be a numeric (L, M) array, got shape "
-                             f"{a.shape}, dtype {a.dtype}")
-        if n_features is not None and a.shape[1] != n_features:
-            raise ValueError(f"{name}: item {i} has {a.shape[1]} channels, fitted with {n_features}")
-        if np.isinf(a).any():
-            raise ValueError(f"{name}: item {i} contains inf")
-        out.append(np.ascontiguousarray(a, dtype=np.float64))
-    m = out[0].shape[1]
-    if any(a.shape[1] != m for a in out):
-        raise ValueError(f"{name}: all arrays must have the same channel count")
-    return out, single
-
-
 def _result(items: list[np.ndarray], single: bool):
     return items[0] if single else items
 
 
-class DropoutFiller(BaseEstimator, TransformerMixin):
+class DropoutFiller(TransformerMixin, BaseEstimator):
     """Fill NaN dropouts causally by the last valid value; before it, the training mean.
 
     Attributes after fit: ``fill_value_`` (M,) per-channel mean of the valid training frames.
     """
 
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.input_tags.allow_nan = True  # NaN is a dropout, the input this step exists for
+        return tags
+
     def fit(self, X, y=None):
-        items, _ = _as_list(X, "DropoutFiller.fit")
+        items, _ = check_frames(self, X, reset=True, allow_nan=True)
         allx = np.concatenate(items)
         valid = ~np.isnan(allx)
         empty = np.flatnonzero(valid.sum(axis=0) == 0)
         if empty.size:
-            raise ValueError(f"DropoutFiller.fit: channel {int(empty[0])} has no valid training "
+            raise InputError(f"DropoutFiller.fit: channel {int(empty[0])} has no valid training "
                              "frame")
         self.fill_value_ = np.nanmean(allx, axis=0)
-        self.n_features_in_ = allx.shape[1]
         return self
 
     def transform(self, X):
         check_is_fitted(self)
-        items, single = _as_list(X, "DropoutFiller.transform", self.n_features_in_)
+        items, single = check_frames(self, X, reset=False, allow_nan=True)
         return _result([_fill_kernel(a, self.fill_value_.copy()) for a in items], single)
 
 
-class EWMASmoother(BaseEstimator, TransformerMixin):
+class EWMASmoother(TransformerMixin, BaseEstimator):
     """Causal EWMA smoothing, weight ``alpha`` on the new sample (paper VI.B: 0.2)."""
+
+    _parameter_constraints: dict = {"alpha": [Interval(Real, 0, 1, closed="right")]}
 
     def __init__(self, alpha: float = 0.2):
         self.alpha = alpha
 
+    @_fit_context(prefer_skip_nested_validation=True)
     def fit(self, X, y=None):
-        _check_alpha(self.alpha)
-        items, _ = _as_list(X, "EWMASmoother.fit")
-        self.n_features_in_ = items[0].shape[1]
+        check_frames(self, X, reset=True, allow_nan=False)
         return self
 
     def transform(self, X):
         check_is_fitted(self)
-        _check_alpha(self.alpha)
-        items, single = _as_list(X, "EWMASmoother.transform", self.n_features_in_)
+        items, single = check_frames(self, X, reset=False, allow_nan=False)
         return _result([ewma(a, self.alpha) for a in items], single)
 
 
-class ZNormalizer(BaseEstimator, TransformerMixin):
+class ZNormalizer(TransformerMixin, BaseEstimator):
     """z-normalisation (paper VI.B) from training statistics.
 
     ``mode``: ``"global"`` (grand mean, pooled within-recording variance of the training data),
@@ -238,25 +221,29 @@ class ZNormalizer(BaseEstimator, TransformerMixin):
     Attributes after fit: ``mean_`` (M,), ``var_`` (M,), ``scale_`` (M,) = sqrt(max(var_, min_std^2)).
     """
 
+    _parameter_constraints: dict = {
+        "mode": [StrOptions(set(ZNORM_MODES))],
+        "prior_frames": [Interval(Real, 0, None, closed="left")],
+        "min_std": [Interval(Real, 0, None, closed="neither")],
+    }
+
     def __init__(self, mode: str = "global", prior_frames: float = 20.0, min_std: float = 1e-6):
         self.mode = mode
         self.prior_frames = prior_frames
         self.min_std = min_std
 
-    def _check_params(self) -> None:
-        if self.mode not in ZNORM_MODES:
-            raise ValueError(f"ZNormalizer: mode must be one of {ZNORM_MODES}, got {self.mode!r}")
-        if not self.prior_frames >= 0:
-            raise ValueError(f"ZNormalizer: prior_frames must be >= 0, got {self.prior_frames!r}")
-        if not self.min_std > 0:
-            raise ValueError(f"ZNormalizer: min_std must be > 0, got {self.min_std!r}")
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        # global and per-recording statistics skip NaN; the running kernel needs every frame
+        tags.input_tags.allow_nan = self.mode != "causal"
+        return tags
 
+    @_fit_context(prefer_skip_nested_validation=True)
     def fit(self, X, y=None):
-        self._check_params()
-        items, _ = _as_list(X, "ZNormalizer.fit")
+        items, _ = check_frames(self, X, reset=True, allow_nan=self.mode != "causal")
         allx = np.concatenate(items)
         if np.isnan(allx).all(axis=0).any():
-            raise ValueError("ZNormalizer.fit: a channel has no valid training frame")
+            raise InputError("ZNormalizer.fit: a channel has no valid training frame")
         self.mean_ = np.nanmean(allx, axis=0)
         # pooled within-recording variance: sum_r sum_t (x - mean_r)^2 / (N - R)
         ss = np.zeros(allx.shape[1])
@@ -269,13 +256,11 @@ class ZNormalizer(BaseEstimator, TransformerMixin):
             dof += np.maximum(n_valid - 1, 0)
         self.var_ = np.where(dof > 0, ss / np.maximum(dof, 1), np.nanvar(allx, axis=0))
         self.scale_ = np.sqrt(np.maximum(self.var_, self.min_std ** 2))
-        self.n_features_in_ = allx.shape[1]
         return self
 
     def transform(self, X):
         check_is_fitted(self)
-        self._check_params()
-        items, single = _as_list(X, "ZNormalizer.transform", self.n_features_in_)
+        items, single = check_frames(self, X, reset=False, allow_nan=self.mode != "causal")
         if self.mode == "global":
             out = [(a - self.mean_) / self.scale_ for a in items]
         elif self.mode == "recording":
@@ -308,13 +293,13 @@ class CausalPreprocessor:
     def __init__(self, pipeline: Pipeline):
         steps = dict(pipeline.named_steps) if isinstance(pipeline, Pipeline) else None
         if not steps or [type(s) for s in steps.values()] != [DropoutFiller, EWMASmoother, ZNormalizer]:
-            raise ValueError("CausalPreprocessor needs a Pipeline of DropoutFiller, EWMASmoother "
+            raise InputError("CausalPreprocessor needs a Pipeline of DropoutFiller, EWMASmoother "
                              "and ZNormalizer (see make_preprocessor)")
         self.filler, self.smoother, self.normalizer = steps.values()
         for s in (self.filler, self.smoother, self.normalizer):
             check_is_fitted(s)
         if self.normalizer.mode == "recording":
-            raise ValueError("CausalPreprocessor: ZNormalizer mode 'recording' looks at the whole "
+            raise InputError("CausalPreprocessor: ZNormalizer mode 'recording' looks at the whole "
                              "recording; use 'global' or 'causal' for streaming")
         self.n_features = int(self.filler.n_features_in_)
         self.reset()
@@ -335,10 +320,10 @@ class CausalPreprocessor:
         """Preprocess one (M,) frame (NaN = dropout); returns the (M,) preprocessed frame."""
         x = np.asarray(frame, dtype=np.float64)
         if x.shape != (self.n_features,):
-            raise ValueError(f"CausalPreprocessor.step: expected a ({self.n_features},) frame, "
+            raise InputError(f"CausalPreprocessor.step: expected a ({self.n_features},) frame, "
                              f"got shape {x.shape}")
         if np.isinf(x).any():
-            raise ValueError("CausalPreprocessor.step: frame contains inf")
+            raise InputError("CausalPreprocessor.step: frame contains inf")
         x = _fill_kernel(x[None, :], self._last)
         x = _ewma_kernel(x, float(self.smoother.alpha), self._ewma, self._started)
         if self.normalizer.mode == "global":

@@ -6,9 +6,14 @@ Each selected feature is mapped from its training range [r1, r99] (percentiles 1
 
 from __future__ import annotations
 
+from numbers import Integral
+
 import numpy as np
-from sklearn.base import BaseEstimator, TransformerMixin
+from sklearn.base import BaseEstimator, TransformerMixin, _fit_context
+from sklearn.utils._param_validation import Interval
 from sklearn.utils.validation import check_is_fitted
+from ttsnet.errors import InputError
+from ttsnet.sklearn_api import check_frames
 
 N_LEVELS = 40  # paper section V.A: V = 40 levels per feature
 PERCENTILES = (1.0, 99.0)  # paper eq. (6)
@@ -29,59 +34,38 @@ def quantize(x: np.ndarray, low: np.ndarray, high: np.ndarray, n_levels: int) ->
     return np.clip(levels, 0, n_levels - 1).astype(np.int16)
 
 
-class PercentileQuantizer(BaseEstimator, TransformerMixin):
+class PercentileQuantizer(TransformerMixin, BaseEstimator):
     """Fit percentiles 1 and 99 of each column on training frames; transform to levels.
 
     ``fit`` and ``transform`` take a list of (L_k x m) arrays (one per event) or a single 2-D
     array of frames; ``transform`` returns the same structure with int16 levels.
     """
 
+    _parameter_constraints: dict = {
+        "n_levels": [Interval(Integral, 2, None, closed="left")],
+        "percentiles": [tuple, list],
+    }
+
     def __init__(self, n_levels: int = N_LEVELS, percentiles: tuple[float, float] = PERCENTILES):
         self.n_levels = n_levels
         self.percentiles = percentiles
 
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.transformer_tags.preserves_dtype = []  # the output is integer levels
+        return tags
+
+    @_fit_context(prefer_skip_nested_validation=True)
     def fit(self, X, y=None):
-        if not isinstance(self.n_levels, (int, np.integer)) or self.n_levels < 2:
-            raise ValueError(f"n_levels must be an integer >= 2, got {self.n_levels!r}")
         lo, hi = self.percentiles
         if not 0.0 <= lo < hi <= 100.0:
-            raise ValueError(f"percentiles must satisfy 0 <= low < high <= 100, got {self.percentiles!r}")
-        frames = _stack(X, "fit")
-        self.n_features_in_ = frames.shape[1]
-        self.low_, self.high_ = np.percentile(frames, [lo, hi], axis=0)
+            raise InputError(f"percentiles must satisfy 0 <= low < high <= 100, got {self.percentiles!r}")
+        items, _ = check_frames(self, X, reset=True, allow_nan=False)
+        self.low_, self.high_ = np.percentile(np.concatenate(items), [lo, hi], axis=0)
         return self
 
     def transform(self, X):
         check_is_fitted(self, ["low_", "high_"])
-        if isinstance(X, np.ndarray) and X.ndim == 2:
-            self._check_width(X)
-            return quantize(X, self.low_, self.high_, self.n_levels)
-        out = []
-        for k, x in enumerate(X):
-            x = _as_frames(x, f"event {k}")
-            self._check_width(x, f"event {k}")
-            out.append(quantize(x, self.low_, self.high_, self.n_levels))
-        return out
-
-    def _check_width(self, x: np.ndarray, where: str = "input") -> None:
-        if x.shape[1] != self.n_features_in_:
-            raise ValueError(
-                f"{where} has {x.shape[1]} features, the quantizer was fitted on {self.n_features_in_}"
-            )
-
-
-def _as_frames(x, where: str) -> np.ndarray:
-    x = np.asarray(x, dtype=np.float64)
-    if x.ndim != 2 or x.shape[0] == 0:
-        raise ValueError(f"{where}: expected a non-empty (frames x features) array, got shape {x.shape}")
-    if not np.all(np.isfinite(x)):
-        raise ValueError(f"{where}: contains NaN or infinite values; fill dropouts before quantising")
-    return x
-
-
-def _stack(X, what: str) -> np.ndarray:
-    if isinstance(X, np.ndarray) and X.ndim == 2:
-        return _as_frames(X, what)
-    if len(X) == 0:
-        raise ValueError(f"{what}: no events given")
-    return np.concatenate([_as_frames(x, f"event {k}") for k, x in enumerate(X)], axis=0)
+        items, single = check_frames(self, X, reset=False, allow_nan=False)
+        out = [quantize(x, self.low_, self.high_, self.n_levels) for x in items]
+        return out[0] if single else out

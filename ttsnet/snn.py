@@ -32,6 +32,7 @@ import numba
 import numpy as np
 
 from ttsnet import snn_kernels as K
+from ttsnet.errors import ConfigError, InputError
 
 # Paper Table 1 (Izhikevich 2003): (a, b, c, d) of each neuron kernel.
 KERNELS: dict[str, tuple[float, float, float, float]] = {
@@ -73,18 +74,18 @@ class STDPConfig:
         for name in ("a_plus", "a_minus", "ref_drift"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-                raise ValueError(f"STDPConfig.{name} must be a finite number >= 0, got {value!r}")
+                raise ConfigError(f"STDPConfig.{name} must be a finite number >= 0, got {value!r}")
         for name in ("tau_plus_ms", "tau_minus_ms"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"STDPConfig.{name} must be a finite number > 0 ms, got {value!r}")
+                raise ConfigError(f"STDPConfig.{name} must be a finite number > 0 ms, got {value!r}")
         if self.rule not in ("pair", "reference"):
-            raise ValueError(f"STDPConfig.rule must be 'pair' or 'reference', got {self.rule!r}")
+            raise ConfigError(f"STDPConfig.rule must be 'pair' or 'reference', got {self.rule!r}")
         if not (isinstance(self.ref_period_ms, int) and self.ref_period_ms >= 1):
-            raise ValueError(
+            raise ConfigError(
                 f"STDPConfig.ref_period_ms must be an integer >= 1, got {self.ref_period_ms!r}")
         if not (isinstance(self.ref_sd_decay, (int, float)) and 0 <= self.ref_sd_decay <= 1):
-            raise ValueError(
+            raise ConfigError(
                 f"STDPConfig.ref_sd_decay must be in [0, 1], got {self.ref_sd_decay!r}")
 
 
@@ -112,40 +113,40 @@ class SNNConfig:
             value = getattr(self, name)
             if not (isinstance(value, (int, np.integer)) and not isinstance(value, bool)
                     and value >= low):
-                raise ValueError(f"SNNConfig.{name} must be an integer >= {low}, got {value!r}")
+                raise ConfigError(f"SNNConfig.{name} must be an integer >= {low}, got {value!r}")
         if self.n_exc + self.n_inh < 1:
-            raise ValueError("SNNConfig.n_exc + n_inh must be >= 1, got 0 neurons")
+            raise ConfigError("SNNConfig.n_exc + n_inh must be >= 1, got 0 neurons")
         if self.n_synapses > self.n_exc + self.n_inh - 1:
-            raise ValueError(
+            raise ConfigError(
                 f"SNNConfig.n_synapses={self.n_synapses} exceeds the {self.n_exc + self.n_inh - 1}"
                 " distinct non-self targets")
         if self.n_inh > 0 and self.n_synapses > self.n_exc:
-            raise ValueError(
+            raise ConfigError(
                 f"SNNConfig.n_synapses={self.n_synapses} exceeds n_exc={self.n_exc}: inhibitory"
                 " neurons project to distinct excitatory targets only")
         for name in ("w_exc", "w_inh", "w_max", "i_stim", "v_peak"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value)):
-                raise ValueError(f"SNNConfig.{name} must be a finite number, got {value!r}")
+                raise ConfigError(f"SNNConfig.{name} must be a finite number, got {value!r}")
         if not self.w_max > 0:
-            raise ValueError(f"SNNConfig.w_max must be > 0, got {self.w_max!r}")
+            raise ConfigError(f"SNNConfig.w_max must be > 0, got {self.w_max!r}")
         if not 0 <= self.w_exc <= self.w_max:
-            raise ValueError(
+            raise ConfigError(
                 f"SNNConfig.w_exc must be in [0, w_max={self.w_max}], got {self.w_exc!r}")
         if not self.w_inh <= 0:
-            raise ValueError(f"SNNConfig.w_inh must be <= 0, got {self.w_inh!r}")
+            raise ConfigError(f"SNNConfig.w_inh must be <= 0, got {self.w_inh!r}")
         if not (isinstance(self.kernels, tuple) and len(self.kernels) == 2):
-            raise ValueError(
+            raise ConfigError(
                 f"SNNConfig.kernels must be an (excitatory, inhibitory) pair, got {self.kernels!r}")
         exc, inh = self.kernels
         if exc not in EXCITATORY_KERNELS:
-            raise ValueError(f"SNNConfig.kernels[0]: unknown excitatory kernel {exc!r}; "
+            raise ConfigError(f"SNNConfig.kernels[0]: unknown excitatory kernel {exc!r}; "
                              f"expected one of {EXCITATORY_KERNELS}")
         if inh not in INHIBITORY_KERNELS:
-            raise ValueError(f"SNNConfig.kernels[1]: unknown inhibitory kernel {inh!r}; "
+            raise ConfigError(f"SNNConfig.kernels[1]: unknown inhibitory kernel {inh!r}; "
                              f"expected one of {INHIBITORY_KERNELS}")
         if not isinstance(self.stdp, STDPConfig):
-            raise ValueError(
+            raise ConfigError(
                 f"SNNConfig.stdp must be an STDPConfig, got {type(self.stdp).__name__}")
 
     @property
@@ -161,14 +162,14 @@ class SNNConfig:
     def from_dict(cls, data: dict) -> SNNConfig:
         """Inverse of :meth:`to_dict`; unknown or missing keys raise ValueError."""
         if not isinstance(data, dict):
-            raise ValueError(f"SNNConfig: expected a JSON object, got {type(data).__name__}")
+            raise ConfigError(f"SNNConfig: expected a JSON object, got {type(data).__name__}")
         data = dict(data)
         try:
             stdp = STDPConfig(**data.pop("stdp", {}))
             kernels = tuple(data.pop("kernels", cls.kernels))
             return cls(**data, kernels=kernels, stdp=stdp)
         except TypeError as exc:  # unknown field names
-            raise ValueError(f"SNNConfig: {exc}") from None
+            raise ConfigError(f"SNNConfig: {exc}") from None
 
 
 def validate_stimulus(stimulus: np.ndarray, n_neurons: int, t_ms: int,
@@ -177,41 +178,41 @@ def validate_stimulus(stimulus: np.ndarray, n_neurons: int, t_ms: int,
     time. Raises ValueError naming ``where`` and the first offending row."""
     arr = np.asarray(stimulus)
     if arr.ndim != 2 or arr.shape[1] != 2:
-        raise ValueError(f"{where}: expected shape (K, 2) of (time_ms, neuron), got {arr.shape}")
+        raise InputError(f"{where}: expected shape (K, 2) of (time_ms, neuron), got {arr.shape}")
     if arr.dtype.kind == "f":
         bad = ~np.isfinite(arr)
         if bad.any():
             row = int(np.argwhere(bad)[0, 0])
-            raise ValueError(f"{where}: row {row} is not finite: {arr[row].tolist()}")
+            raise InputError(f"{where}: row {row} is not finite: {arr[row].tolist()}")
         frac = arr != np.round(arr)
         if frac.any():
             row = int(np.argwhere(frac)[0, 0])
-            raise ValueError(f"{where}: row {row} has a non-integer time or neuron: "
+            raise InputError(f"{where}: row {row} has a non-integer time or neuron: "
                              f"{arr[row].tolist()} (times are whole 1 ms steps)")
-        raise ValueError(f"{where}: expected an integer dtype, got {arr.dtype}; times are whole "
+        raise InputError(f"{where}: expected an integer dtype, got {arr.dtype}; times are whole "
                          "ms steps, neurons are indices")
     if arr.dtype.kind not in "iu":
-        raise ValueError(f"{where}: expected an integer dtype, got {arr.dtype}")
+        raise InputError(f"{where}: expected an integer dtype, got {arr.dtype}")
     times = arr[:, 0].astype(np.int64)
     neurons = arr[:, 1].astype(np.int64)
     bad_t = (times < 0) | (times >= t_ms)
     if bad_t.any():
         row = int(np.argmax(bad_t))
-        raise ValueError(f"{where}: row {row} time {times[row]} ms outside [0, {t_ms})")
+        raise InputError(f"{where}: row {row} time {times[row]} ms outside [0, {t_ms})")
     bad_n = (neurons < 0) | (neurons >= n_neurons)
     if bad_n.any():
         row = int(np.argmax(bad_n))
-        raise ValueError(f"{where}: row {row} neuron {neurons[row]} outside [0, {n_neurons})")
+        raise InputError(f"{where}: row {row} neuron {neurons[row]} outside [0, {n_neurons})")
     order = np.argsort(times, kind="stable")
     return np.stack([times[order], neurons[order]], axis=1).astype(np.int32)
 
 
 def _pack_stimuli(stimuli: Sequence[np.ndarray], n_neurons: int, t_ms: int):
     if isinstance(stimuli, np.ndarray) and stimuli.ndim == 2:
-        raise ValueError("stimuli: expected a sequence of (K, 2) inputs, got a single array; "
+        raise InputError("stimuli: expected a sequence of (K, 2) inputs, got a single array; "
                          "wrap it in a list")
     if len(stimuli) == 0:
-        raise ValueError("stimuli: expected at least one input, got none")
+        raise InputError("stimuli: expected at least one input, got none")
     arrays = [np.asarray(s) for s in stimuli]
     for i, arr in enumerate(arrays):  # cheap checks here; the values are checked all at once
         if arr.ndim != 2 or arr.shape[-1] != 2 or arr.dtype.kind not in "iu":
@@ -257,7 +258,7 @@ class SpikeBatch:
 
     def _check(self, i: int) -> int:
         if not (isinstance(i, (int, np.integer)) and -len(self) <= i < len(self)):
-            raise ValueError(f"SpikeBatch: input index {i!r} outside [0, {len(self)})")
+            raise InputError(f"SpikeBatch: input index {i!r} outside [0, {len(self)})")
         return int(i) % len(self)
 
     def spikes(self, i: int) -> tuple[np.ndarray, np.ndarray]:
@@ -312,7 +313,7 @@ class SpikingNetwork:
     def __init__(self, config: SNNConfig, post: np.ndarray, delays: np.ndarray,
                  weights: np.ndarray, seed: int | None = None) -> None:
         if not isinstance(config, SNNConfig):
-            raise ValueError(
+            raise InputError(
                 f"SpikingNetwork: config must be an SNNConfig, got {type(config).__name__}")
         self.config = config
         self.seed = seed
@@ -333,9 +334,9 @@ class SpikingNetwork:
     def _check_array(name: str, arr, shape: tuple[int, int], kinds: str) -> np.ndarray:
         arr = np.asarray(arr)
         if arr.shape != shape:
-            raise ValueError(f"SpikingNetwork.{name}: expected shape {shape}, got {arr.shape}")
+            raise InputError(f"SpikingNetwork.{name}: expected shape {shape}, got {arr.shape}")
         if arr.dtype.kind not in kinds:
-            raise ValueError(f"SpikingNetwork.{name}: unexpected dtype {arr.dtype}")
+            raise InputError(f"SpikingNetwork.{name}: unexpected dtype {arr.dtype}")
         return arr
 
     def _validate_connectivity(self) -> None:
@@ -343,24 +344,24 @@ class SpikingNetwork:
         n = cfg.n_neurons
         post, delays, w = self.post, self.delays, self.weights
         if post.size and (post.min() < 0 or post.max() >= n):
-            raise ValueError(f"SpikingNetwork.post: target indices must lie in [0, {n})")
+            raise InputError(f"SpikingNetwork.post: target indices must lie in [0, {n})")
         if (post == np.arange(n)[:, None]).any():
-            raise ValueError("SpikingNetwork.post: self-synapses are not allowed")
+            raise InputError("SpikingNetwork.post: self-synapses are not allowed")
         if post.size and (np.diff(np.sort(post, axis=1), axis=1) == 0).any():
-            raise ValueError("SpikingNetwork.post: each neuron's targets must be distinct")
+            raise InputError("SpikingNetwork.post: each neuron's targets must be distinct")
         if (post[cfg.n_exc:] >= cfg.n_exc).any():
-            raise ValueError("SpikingNetwork.post: inhibitory neurons must target excitatory ones")
+            raise InputError("SpikingNetwork.post: inhibitory neurons must target excitatory ones")
         if delays.size and (delays.min() < 1 or delays.max() > cfg.max_delay_ms):
-            raise ValueError(
+            raise InputError(
                 f"SpikingNetwork.delays: must be whole ms in [1, {cfg.max_delay_ms}]")
         if not np.isfinite(w).all():
-            raise ValueError("SpikingNetwork.weights: must be finite")
+            raise InputError("SpikingNetwork.weights: must be finite")
         w_exc = w[: cfg.n_exc]
         if w_exc.size and (w_exc.min() < 0 or w_exc.max() > cfg.w_max):
-            raise ValueError(f"SpikingNetwork.weights: excitatory weights must lie in "
+            raise InputError(f"SpikingNetwork.weights: excitatory weights must lie in "
                              f"[0, {cfg.w_max}]")
         if (w[cfg.n_exc:] > 0).any():
-            raise ValueError("SpikingNetwork.weights: inhibitory weights must be <= 0")
+            raise InputError("SpikingNetwork.weights: inhibitory weights must be <= 0")
 
     @classmethod
     def build(cls, config: SNNConfig = SNNConfig(), seed: int = 0) -> SpikingNetwork:
@@ -368,9 +369,9 @@ class SpikingNetwork:
         self-synapses (inhibitory neurons: excitatory targets only), delays uniform in
         ``[1, max_delay_ms]``, weights ``w_exc`` / ``w_inh``."""
         if not isinstance(config, SNNConfig):
-            raise ValueError(f"build: config must be an SNNConfig, got {type(config).__name__}")
+            raise InputError(f"build: config must be an SNNConfig, got {type(config).__name__}")
         if not (isinstance(seed, (int, np.integer)) and not isinstance(seed, bool)):
-            raise ValueError(f"build: seed must be an integer, got {seed!r}")
+            raise InputError(f"build: seed must be an integer, got {seed!r}")
         rng = np.random.default_rng(int(seed))
         n, s, n_exc = config.n_neurons, config.n_synapses, config.n_exc
         # the s smallest of i.i.d. keys is a uniform draw of s distinct targets
@@ -414,7 +415,7 @@ class SpikingNetwork:
         from :meth:`initial_state`, the whole batch in one parallel numba call."""
         t_ms = self.config.t_ms if t_ms is None else t_ms
         if not (isinstance(t_ms, (int, np.integer)) and not isinstance(t_ms, bool) and t_ms >= 1):
-            raise ValueError(f"simulate: t_ms must be an integer >= 1 ms, got {t_ms!r}")
+            raise InputError(f"simulate: t_ms must be an integer >= 1 ms, got {t_ms!r}")
         t_ms = int(t_ms)
         ptr, ev_t, ev_n = _pack_stimuli(stimuli, self.n_neurons, t_ms)
         v0, u0 = self.initial_state()
@@ -463,11 +464,11 @@ class SpikingNetwork:
         for name, value in (("n_presentations", n_pres), ("snapshot_every", snapshot_every)):
             if not (isinstance(value, (int, np.integer)) and not isinstance(value, bool)
                     and value >= 1):
-                raise ValueError(f"train: {name} must be an integer >= 1, got {value!r}")
+                raise InputError(f"train: {name} must be an integer >= 1, got {value!r}")
         n_pres = int(n_pres)
         seed = (self.seed or 0) if seed is None else seed
         if not (isinstance(seed, (int, np.integer)) and not isinstance(seed, bool)):
-            raise ValueError(f"train: seed must be an integer, got {seed!r}")
+            raise InputError(f"train: seed must be an integer, got {seed!r}")
         ptr, ev_t, ev_n = _pack_stimuli(stimuli, self.n_neurons, cfg.t_ms)
         order = presentation_order(len(ptr) - 1, n_pres, np.random.default_rng([int(seed), 1]))
         v0, u0 = self.initial_state()
@@ -519,20 +520,20 @@ class SpikingNetwork:
             with np.load(path, allow_pickle=False) as data:
                 arrays = {k: data[k] for k in data.files}
         except (OSError, ValueError) as exc:
-            raise ValueError(f"{path}: not a readable .npz network file ({exc})") from None
+            raise InputError(f"{path}: not a readable .npz network file ({exc})") from None
         missing = {"post", "delays", "weights", "meta"} - set(arrays)
         if missing:
-            raise ValueError(f"{path}: missing arrays {sorted(missing)}")
+            raise InputError(f"{path}: missing arrays {sorted(missing)}")
         try:
             meta = json.loads(str(arrays["meta"]))
         except json.JSONDecodeError as exc:
-            raise ValueError(f"{path}: meta is not valid JSON ({exc})") from None
+            raise InputError(f"{path}: meta is not valid JSON ({exc})") from None
         if meta.get("format") != "ttsnet.SpikingNetwork" or meta.get("version") != FORMAT_VERSION:
-            raise ValueError(f"{path}: unsupported format {meta.get('format')!r} "
+            raise InputError(f"{path}: unsupported format {meta.get('format')!r} "
                              f"version {meta.get('version')!r}")
         try:
             config = SNNConfig.from_dict(meta["config"])
             return cls(config, arrays["post"], arrays["delays"], arrays["weights"],
                        seed=meta.get("seed"))
         except (KeyError, ValueError) as exc:
-            raise ValueError(f"{path}: {exc}") from None
+            raise InputError(f"{path}: {exc}") from None

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ttsnet.snn import SpikingNetwork
+from ttsnet.errors import InputError
 
 # Two 0.5 ms half-steps of v, then u: the reference code's order of operations, one statement
 # per float operation so that Brian2 rounds as the engine does.
@@ -86,14 +87,14 @@ def build(net: SpikingNetwork, times_ms: np.ndarray, neurons: np.ndarray, plasti
 
     cfg = net.config
     if plastic and cfg.stdp.rule != "pair":
-        raise ValueError("snn_brian2.build: only the pair STDP rule has a Brian2 twin")
+        raise InputError("snn_brian2.build: only the pair STDP rule has a Brian2 twin")
     n, n_exc = net.n_neurons, net.n_exc
     n_all = n * n_copies
     times_ms = np.asarray(times_ms, np.int64)
     neurons = np.asarray(neurons, np.int64)
     if times_ms.shape != neurons.shape or (neurons.size and (
             neurons.min() < 0 or neurons.max() >= n_all or times_ms.min() < 0)):
-        raise ValueError("snn_brian2.build: stimulus times (ms >= 0) and neurons must be "
+        raise InputError("snn_brian2.build: stimulus times (ms >= 0) and neurons must be "
                          f"equal-length arrays with neurons in [0, {n_all})")
     events = np.unique(np.stack([times_ms, neurons], 1), axis=0)
 

@@ -22,6 +22,7 @@ import numpy as np
 from ttsnet.corpus import Corpus, Event
 from ttsnet.model import TTSNetClassifier
 from ttsnet.preprocess import CausalPreprocessor, make_preprocessor
+from ttsnet.errors import ConfigError, InputError
 
 
 @dataclass(frozen=True)
@@ -40,7 +41,7 @@ class StreamingConfig:
         for name in ("window", "stride", "max_windows"):
             value = getattr(self, name)
             if not isinstance(value, (int, np.integer)) or value < 1:
-                raise ValueError(f"StreamingConfig.{name} must be a positive integer, got {value!r}")
+                raise ConfigError(f"StreamingConfig.{name} must be a positive integer, got {value!r}")
 
 
 def window_dataset(recordings: dict[tuple[str, int], np.ndarray], events: Sequence[Event],
@@ -65,11 +66,11 @@ class StreamingPredictor:
         self.config = config
         self.n_channels = preprocessor.n_features
         if model.n_features_in_ != self.n_channels:
-            raise ValueError(f"model expects {model.n_features_in_} channels, the preprocessor "
+            raise InputError(f"model expects {model.n_features_in_} channels, the preprocessor "
                              f"{self.n_channels}: they come from different channel layouts")
         give = [k for k, c in enumerate(model.classes_.tolist()) if c in (1, "give")]
         if len(give) != 1:
-            raise ValueError(f"model classes {model.classes_.tolist()} have no give class (1 or 'give')")
+            raise InputError(f"model classes {model.classes_.tolist()} have no give class (1 or 'give')")
         self._give = give[0]
         self._buffer = np.zeros((config.window, self.n_channels))
         self.reset()
@@ -81,7 +82,7 @@ class StreamingPredictor:
         subjects = set(subjects)
         keys = sorted(k for k in corpus.recordings if k[0] in subjects)
         if not keys:
-            raise ValueError(f"no recordings for subjects {sorted(subjects)}")
+            raise InputError(f"no recordings for subjects {sorted(subjects)}")
         pipeline = make_preprocessor().fit([corpus.recordings[k].signals for k in keys])
         recordings = {k: pipeline.transform(corpus.recordings[k].signals) for k in keys}
         events = [e for e in corpus.events if e.subject in subjects]
@@ -116,7 +117,7 @@ class StreamingPredictor:
         """p(give) for every frame of one recording, streamed from its start."""
         signals = np.asarray(signals, dtype=np.float64)
         if signals.ndim != 2 or signals.shape[1] != self.n_channels:
-            raise ValueError(f"signals must be (frames x {self.n_channels}), got shape {signals.shape}")
+            raise InputError(f"signals must be (frames x {self.n_channels}), got shape {signals.shape}")
         self.reset()
         return np.array([self.step(frame) for frame in signals])
 

@@ -38,18 +38,22 @@ Guards against hmmlearn's failure modes:
 from __future__ import annotations
 
 import warnings
+from numbers import Integral, Real
 from typing import Sequence
 
 import numpy as np
 from hmmlearn.hmm import GaussianHMM
 from numba import njit
-from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.base import BaseEstimator, ClassifierMixin, _fit_context
 from sklearn.model_selection import GroupShuffleSplit, ShuffleSplit
+from sklearn.utils._param_validation import Interval
 from sklearn.utils.validation import check_is_fitted
 
 from ttsnet.baselines.inputs import check_events, encode_labels, observed_prefixes
+from ttsnet.estimator_tags import event_list_tags
 from ttsnet.hmm_logging import quiet_hmmlearn
 from ttsnet.report import jsonable
+from ttsnet.errors import InputError
 
 
 class HMMConvergenceWarning(UserWarning):
@@ -184,6 +188,16 @@ class HMMTurnClassifier(ClassifierMixin, BaseEstimator):
         random_state: seed of every random choice.
     """
 
+    _parameter_constraints: dict = {
+        "n_states": [Interval(Integral, 1, None, closed="left")],
+        "n_restarts": [Interval(Integral, 1, None, closed="left")],
+        "n_iter": [Interval(Integral, 1, None, closed="left")],
+        "tol": [Interval(Real, 0, None, closed="left")],
+        "min_covar": [Interval(Real, 0, None, closed="neither")],
+        "validation_fraction": [Interval(Real, 0, 1, closed="neither")],
+        "random_state": [Interval(Integral, 0, None, closed="left")],
+    }
+
     def __init__(self, n_states: int = 5, n_restarts: int = 5, n_iter: int = 50, tol: float = 1e-3,
                  min_covar: float = 1e-3, validation_fraction: float = 0.2, random_state: int = 0):
         self.n_states = n_states
@@ -194,10 +208,13 @@ class HMMTurnClassifier(ClassifierMixin, BaseEstimator):
         self.validation_fraction = validation_fraction
         self.random_state = random_state
 
+    def __sklearn_tags__(self):
+        return event_list_tags(super().__sklearn_tags__())
+
+    @_fit_context(prefer_skip_nested_validation=True)
     def fit(self, X: Sequence[np.ndarray], y, groups=None) -> "HMMTurnClassifier":
         """Fit one HMM per class on full events. ``groups``: subject id of each event, so that
         the validation split holds out whole subjects."""
-        self._validate_params()
         X = check_events(X, None)
         self.classes_, y = encode_labels(y, len(X))
         self.n_features_in_ = X[0].shape[1]
@@ -241,7 +258,7 @@ class HMMTurnClassifier(ClassifierMixin, BaseEstimator):
         if groups is not None:
             groups = np.asarray(groups)
             if groups.shape != (n,):
-                raise ValueError(f"groups must hold one subject id per event ({n}), got shape {groups.shape}")
+                raise InputError(f"groups must hold one subject id per event ({n}), got shape {groups.shape}")
             if np.unique(groups).size >= 2:
                 splitter = GroupShuffleSplit(1, test_size=self.validation_fraction,
                                              random_state=self.random_state)
@@ -254,7 +271,7 @@ class HMMTurnClassifier(ClassifierMixin, BaseEstimator):
     def _best_restart(self, fit_events, valid_events, rng, label):
         frames = np.concatenate(fit_events)
         if frames.shape[0] < self.n_states:
-            raise ValueError(f"class {label!r}: {frames.shape[0]} training frames cannot fit "
+            raise InputError(f"class {label!r}: {frames.shape[0]} training frames cannot fit "
                              f"{self.n_states} HMM states")
         lengths = [x.shape[0] for x in fit_events]
         valid_frames = np.concatenate(valid_events)
@@ -274,7 +291,7 @@ class HMMTurnClassifier(ClassifierMixin, BaseEstimator):
             if np.isfinite(score) and score > best_score:
                 best, best_score = model, score
         if best is None:
-            raise ValueError(f"class {label!r}: all {self.n_restarts} HMM restarts gave non-finite "
+            raise InputError(f"class {label!r}: all {self.n_restarts} HMM restarts gave non-finite "
                              "parameters or likelihoods (degenerate training data?)")
         history = list(best.monitor_.history)
         converged = len(history) >= 2 and history[-1] - history[-2] < self.tol * frames.shape[0]
@@ -300,18 +317,6 @@ class HMMTurnClassifier(ClassifierMixin, BaseEstimator):
         model.means_ = frames[rng.choice(frames.shape[0], size=k, replace=False)]
         model.covars_ = np.tile(frames.var(axis=0) + self.min_covar, (k, 1))
         return model
-
-    def _validate_params(self) -> None:
-        for name in ("n_states", "n_restarts", "n_iter"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, np.integer)) or value < 1:
-                raise ValueError(f"{name} must be a positive integer, got {value!r}")
-        if not self.min_covar > 0:
-            raise ValueError(f"min_covar must be > 0, got {self.min_covar!r}")
-        if not self.tol >= 0:
-            raise ValueError(f"tol must be >= 0, got {self.tol!r}")
-        if not 0.0 < self.validation_fraction < 1.0:
-            raise ValueError(f"validation_fraction must lie in (0, 1), got {self.validation_fraction!r}")
 
 
 def _repair_probabilities(model: GaussianHMM) -> None:

@@ -12,6 +12,7 @@ import numpy as np
 
 from ttsnet.encoding import prefix_length
 from ttsnet.model import check_events
+from ttsnet.errors import InputError
 
 __all__ = ["check_events", "encode_labels", "observed_prefixes"]
 
@@ -22,10 +23,10 @@ def encode_labels(y, n_events: int) -> tuple[np.ndarray, np.ndarray]:
     ``classes[1]`` is the positive class (with labels 0 = keep, 1 = give it is give)."""
     y = np.asarray(y)
     if y.shape != (n_events,):
-        raise ValueError(f"y must hold one label per event ({n_events}), got shape {y.shape}")
+        raise InputError(f"y must hold one label per event ({n_events}), got shape {y.shape}")
     classes, encoded = np.unique(y, return_inverse=True)
     if classes.size != 2:
-        raise ValueError(f"training needs exactly two classes (keep and give), got {classes.tolist()}")
+        raise InputError(f"training needs exactly two classes (keep and give), got {classes.tolist()}")
     return classes, encoded.astype(np.int64)
 
 

@@ -41,18 +41,22 @@ model is trained on full events and evaluated on the first ``tau`` of each event
 
 from __future__ import annotations
 
+from numbers import Integral, Real
 from typing import Sequence
 
 import numpy as np
-from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.base import BaseEstimator, ClassifierMixin, _fit_context
 from sklearn.metrics import f1_score
 from sklearn.metrics.pairwise import rbf_kernel
 from sklearn.model_selection import StratifiedKFold
 from sklearn.preprocessing import StandardScaler
 from sklearn.svm import SVC
+from sklearn.utils._param_validation import Interval
 from sklearn.utils.validation import check_is_fitted
 
 from ttsnet.baselines.inputs import check_events, encode_labels, observed_prefixes
+from ttsnet.estimator_tags import event_list_tags
+from ttsnet.errors import InputError
 
 FEATURE_NAMES = ("MO", "AM", "FQ", "MIN", "MAX", "AMP", "DUR", "SLO", "INT1", "INT2", "MEAN")
 C_GRID = (1.0, 10.0, 100.0)  # section VI.C.3
@@ -64,7 +68,7 @@ def ishii_features(x: np.ndarray) -> np.ndarray:
     :data:`FEATURE_NAMES` order (see the module docstring for definitions and units)."""
     x = np.asarray(x, dtype=np.float64)
     if x.ndim != 2 or x.shape[0] == 0:
-        raise ValueError(f"expected a non-empty (frames x channels) array, got shape {x.shape}")
+        raise InputError(f"expected a non-empty (frames x channels) array, got shape {x.shape}")
     n = x.shape[0]
     cols = np.arange(x.shape[1])
     t_min, t_max = np.argmin(x, axis=0), np.argmax(x, axis=0)
@@ -97,6 +101,14 @@ class IshiiClassifier(ClassifierMixin, BaseEstimator):
         n_jobs: joblib workers for the grid cells.
     """
 
+    _parameter_constraints: dict = {
+        "C_grid": ["array-like"],
+        "gamma_grid": ["array-like"],
+        "cv": [Interval(Integral, 2, None, closed="left")],
+        "random_state": [Interval(Integral, 0, None, closed="left")],
+        "n_jobs": [Integral, None],
+    }
+
     def __init__(self, C_grid: Sequence[float] = C_GRID, gamma_grid: Sequence[float] = GAMMA_GRID,
                  cv: int = 5, random_state: int = 0, n_jobs: int = 1):
         self.C_grid = C_grid
@@ -105,12 +117,14 @@ class IshiiClassifier(ClassifierMixin, BaseEstimator):
         self.random_state = random_state
         self.n_jobs = n_jobs
 
+    def __sklearn_tags__(self):
+        return event_list_tags(super().__sklearn_tags__())
+
+    @_fit_context(prefer_skip_nested_validation=True)
     def fit(self, X: Sequence[np.ndarray], y) -> "IshiiClassifier":
         """Normalisation range and SVM from full training events."""
-        if not isinstance(self.cv, (int, np.integer)) or self.cv < 2:
-            raise ValueError(f"cv must be an integer >= 2, got {self.cv!r}")
         if not len(self.C_grid) or not len(self.gamma_grid):
-            raise ValueError("C_grid and gamma_grid need at least one value each")
+            raise InputError("C_grid and gamma_grid need at least one value each")
         X = check_events(X, None)
         self.classes_, y = encode_labels(y, len(X))
         self.n_features_in_ = X[0].shape[1]
@@ -146,6 +160,7 @@ class IshiiClassifier(ClassifierMixin, BaseEstimator):
 
     def predict(self, X: Sequence[np.ndarray], tau: float = 1.0) -> np.ndarray:
         """Predicted labels from the first ``tau`` of each event (trained on full events)."""
+        check_is_fitted(self, "svm_")
         return self.classes_[self.svm_.predict(self.scaler_.transform(self.features(X, tau)))]
 
     def predict_at(self, events: Sequence[np.ndarray], tau: float) -> np.ndarray:

@@ -43,16 +43,20 @@ reference definition; a Jaccard test is skipped when the sizes alone rule a matc
 from __future__ import annotations
 
 from dataclasses import dataclass
+from numbers import Integral, Real
 from typing import Sequence
 
 import numpy as np
 from numba import njit, prange
-from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.base import BaseEstimator, ClassifierMixin, _fit_context
+from sklearn.utils._param_validation import HasMethods, Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
 
 from ttsnet.baselines.inputs import check_events, encode_labels
 from ttsnet.encoding import prefix_length
+from ttsnet.estimator_tags import event_list_tags
 from ttsnet.model import PARTIAL_MODES
+from ttsnet.errors import InputError
 
 JACCARD_THRESHOLD = 0.9  # section VI.C.3: J in {0.1, 0.5, 0.9}, 0.9 by default
 N_TEMPLATES = 20  # section VI.C.3: templates per class
@@ -231,7 +235,7 @@ class GroupSequences:
         n_inputs = offsets.shape[0] - 1
         if offsets[0] != 0 or np.any(np.diff(offsets) < 0) or offsets[-1] != times.shape[0] \
                 or times.shape != neurons.shape:
-            raise ValueError("spike batch: offsets must rise from 0 to the number of spikes")
+            raise InputError("spike batch: offsets must rise from 0 to the number of spikes")
         owner = np.repeat(np.arange(n_inputs), np.diff(offsets))
         end = np.broadcast_to(np.asarray(t_end, np.int64), (n_inputs,))
         keep = times < end[owner]
@@ -251,7 +255,7 @@ class GroupSequences:
         """Build from explicit groups: ``sequences[s][g]`` is a collection of neuron ids."""
         sets = [np.unique(np.fromiter(g, np.int64)) for seq in sequences for g in seq]
         if any(s.size == 0 for s in sets):
-            raise ValueError("a polychronous group needs at least one neuron")
+            raise InputError("a polychronous group needs at least one neuron")
         sizes = np.array([s.size for s in sets], np.int64)
         groups = np.zeros(len(sets) + 1, np.int64)
         groups[1:] = np.cumsum(sizes)
@@ -271,7 +275,7 @@ def similarity_matrix(queries: GroupSequences, templates: GroupSequences,
 
 def _check_threshold(threshold) -> float:
     if not isinstance(threshold, (int, float, np.floating)) or not 0.0 < float(threshold) <= 1.0:
-        raise ValueError(f"Jaccard threshold must lie in (0, 1], got {threshold!r}")
+        raise InputError(f"Jaccard threshold must lie in (0, 1], got {threshold!r}")
     return float(threshold)
 
 
@@ -288,6 +292,14 @@ class SNNPNGClassifier(ClassifierMixin, BaseEstimator):
         random_state: seed of the template draw.
     """
 
+    _parameter_constraints: dict = {
+        "snn_model": [HasMethods(["responses"]), None],
+        "threshold": [Interval(Real, 0, 1, closed="right")],
+        "n_templates": [Interval(Integral, 1, None, closed="left")],
+        "partial_mode": [StrOptions(set(PARTIAL_MODES))],
+        "random_state": [Interval(Integral, 0, None, closed="left")],
+    }
+
     def __init__(self, snn_model=None, threshold: float = JACCARD_THRESHOLD, n_templates: int = N_TEMPLATES,
                  partial_mode: str = "prefix", random_state: int = 0):
         self.snn_model = snn_model
@@ -296,17 +308,16 @@ class SNNPNGClassifier(ClassifierMixin, BaseEstimator):
         self.partial_mode = partial_mode
         self.random_state = random_state
 
+    def __sklearn_tags__(self):
+        return event_list_tags(super().__sklearn_tags__())
+
+    @_fit_context(prefer_skip_nested_validation=True)
     def fit(self, X: Sequence[np.ndarray], y) -> "SNNPNGClassifier":
         """Draw the templates of each class from the (full) training events and record their
         group sequences in every network."""
         if self.snn_model is None:
-            raise ValueError("snn_model: a fitted TTSNetClassifier is needed (its SNN group is reused)")
+            raise InputError("snn_model: a fitted TTSNetClassifier is needed (its SNN group is reused)")
         check_is_fitted(self.snn_model, "networks_")
-        _check_threshold(self.threshold)
-        if not isinstance(self.n_templates, (int, np.integer)) or self.n_templates < 1:
-            raise ValueError(f"n_templates must be a positive integer, got {self.n_templates!r}")
-        if self.partial_mode not in PARTIAL_MODES:
-            raise ValueError(f"partial_mode must be one of {PARTIAL_MODES}, got {self.partial_mode!r}")
         X = check_events(X, self.snn_model.n_features_in_)
         self.classes_, y = encode_labels(y, len(X))
         self.n_features_in_ = X[0].shape[1]

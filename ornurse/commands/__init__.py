@@ -1,0 +1,60 @@
+"""Subcommands of the ``ornurse`` command line, one module each, and their shared argument types.
+
+Each module exposes ``register(subparsers)``, which adds its parser and sets ``func`` to a
+callable taking the parsed arguments and returning an exit code. Output paths are argparse types
+that check, before any work starts, that the file or directory can be written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+from pathlib import Path
+
+
+def comma_names(text: str) -> tuple[str, ...]:
+    """``"a, b,c"`` -> ``("a", "b", "c")`` (an argparse type)."""
+    return tuple(t.strip() for t in text.split(",") if t.strip())
+
+
+def comma_floats(text: str) -> tuple[float, ...]:
+    """``"0.1,0.5"`` -> ``(0.1, 0.5)`` (an argparse type)."""
+    try:
+        return tuple(float(t) for t in comma_names(text))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
+
+
+def writable_dir(text: str) -> Path:
+    """A directory, created if missing, in which a file can really be written (an argparse type).
+
+    The check writes and deletes a temporary file, so permissions, read-only mounts and a file in
+    the way all fail here, before any work starts, not after it.
+    """
+    path = Path(text)
+    if path.exists() and not path.is_dir():
+        raise argparse.ArgumentTypeError(f"{path} exists and is not a directory")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=path):
+            pass
+    except OSError as exc:
+        raise argparse.ArgumentTypeError(f"cannot write into {path}: {exc.strerror or exc}") from None
+    return path
+
+
+def writable_file(text: str) -> Path:
+    """A file path in a writable directory (created if missing), not a directory itself."""
+    path = Path(text)
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{path} is a directory; expected a file name")
+    if path.exists() and not os.access(path, os.W_OK):
+        raise argparse.ArgumentTypeError(f"{path} exists and is not writable")
+    writable_dir(str(path.parent))
+    return path
+
+
+def help_text(doc: str | None) -> str:
+    """A module docstring as plain terminal text (reST double backticks dropped)."""
+    return (doc or "").replace("``", "").strip()

@@ -1,0 +1,50 @@
+"""``ornurse eval CORPUS_DIR --out results.json``: leave-one-subject-out early prediction."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from ornurse.commands import comma_floats, comma_names, help_text, writable_file
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("eval", help="leave-one-subject-out F1(tau) of turn-taking methods",
+                              description=help_text(__doc__))
+    p.add_argument("corpus", type=Path, metavar="CORPUS_DIR")
+    p.add_argument("--out", type=writable_file, required=True, help="results JSON file to write")
+    p.add_argument("--methods", type=comma_names, default=("ttsnet",),
+                   help="comma-separated methods (default: ttsnet)")
+    p.add_argument("--taus", type=comma_floats, default=None,
+                   help="comma-separated observed fractions in (0, 1] (default 0.1,...,1.0)")
+    p.add_argument("--jobs", type=int, default=1, help="folds run in parallel (default 1)")
+    p.add_argument("--backend", choices=("loky", "dask"), default="loky")
+    p.add_argument("--scheduler", default=None,
+                   help="Dask scheduler address (default: start a LocalCluster)")
+    p.add_argument("--quick", action="store_true",
+                   help="3 folds, 150 STDP presentations, 6 networks: a smoke run in under a minute")
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ttsnet.corpus import load_corpus
+    from ttsnet.evaluate import DEFAULT_TAUS, EvalConfig, evaluate
+
+    options = dict(methods=args.methods, taus=args.taus or DEFAULT_TAUS, seed=args.seed)
+    config = EvalConfig.quick_config(**options) if args.quick else EvalConfig(**options)
+    corpus = load_corpus(args.corpus)
+    results = evaluate(corpus, config, n_jobs=args.jobs, backend=args.backend,
+                       scheduler=args.scheduler, progress=True)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(results, indent=2))
+    print(format_table(results))
+    print(f"wrote {args.out} ({results['runtime_s']:.1f} s)")
+    return 0
+
+
+def format_table(results: dict) -> str:
+    """A markdown table of mean F1 per tau and AUC, one row per method."""
+    from ttsnet.report import f1_table
+
+    return f1_table(results["methods"], paper=None)

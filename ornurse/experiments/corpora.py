@@ -1,0 +1,31 @@
+"""Where an experiment's corpus comes from, and the facts of the machine it ran on."""
+
+from __future__ import annotations
+
+import os
+import platform
+from pathlib import Path
+
+from ttsnet.corpus import Corpus, load_corpus
+
+
+def experiment_corpus(path: Path | None, seed: int = 0, *, signals: bool = True
+                      ) -> tuple[Corpus, str]:
+    """The corpus in directory ``path``, or the default synthetic corpus for ``seed``; with a
+    one-line description for the results files."""
+    if path is not None:
+        corpus = load_corpus(path, signals=signals)
+        return corpus, (f"corpus {path}: {len(corpus.subjects)} subjects, {len(corpus.events)} "
+                        "events")
+    from or_env.surgeon import default_corpus
+
+    corpus = default_corpus(seed)
+    return corpus, (f"synthetic default corpus (SurgeonConfig(seed={seed}): "
+                    f"{len(corpus.subjects)} subjects, {len(corpus.events)} events)")
+
+
+def machine() -> dict:
+    """Cores, 1/15-minute load averages and platform, recorded beside every timing."""
+    load1, _, load15 = os.getloadavg()
+    return {"cores": os.cpu_count(), "load_1min": round(load1, 2), "load_15min": round(load15, 2),
+            "platform": platform.platform()}

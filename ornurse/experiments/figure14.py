@@ -1,0 +1,67 @@
+"""Figure 14: TTSNet against the baselines (HMM, Ishii's features + SVM, SNN-PNG), F1(tau).
+
+Every method runs in the same leave-one-subject-out protocol, :func:`ttsnet.evaluate.evaluate`
+(what ``ornurse eval --methods ttsnet,hmm,ishii,snn-png`` runs); within a fold the SNN group is
+trained once and shared by TTSNet and SNN-PNG. ``quick`` is the evaluation's quick protocol.
+Writes ``figure14.{json,md,png}``.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ornurse.experiments.corpora import experiment_corpus, machine
+from ttsnet.report import PAPER_TTSNET, f1_table, plot_f1_curves
+
+# The paper shows the baselines only as curves in Fig. 14, without numbers, so only TTSNet's
+# values (ttsnet.report.PAPER_TTSNET) are quoted.
+LABELS = {"ttsnet": "TTSNet", "hmm": "HMM", "ishii": "Ishii et al. (SVM)", "snn-png": "SNN-PNG"}
+
+
+@dataclass(frozen=True)
+class Figure14Config:
+    corpus: Path | None = field(default=None, metadata={"help": "corpus directory (default: the synthetic default corpus)"})
+    methods: tuple[str, ...] = field(default=("ttsnet", "hmm", "ishii", "snn-png"), metadata={"help": "methods"})
+    quick: bool = field(default=False, metadata={"help": "the evaluation's quick protocol (3 folds)"})
+    jobs: int = field(default=1, metadata={"help": "folds run in parallel"})
+    seed: int = field(default=0, metadata={"help": "random seed"})
+
+
+CONFIG = Figure14Config
+
+
+def run_figure14(config: Figure14Config = Figure14Config()) -> dict:
+    from ttsnet.evaluate import EvalConfig, evaluate
+
+    options = dict(methods=config.methods, seed=config.seed)
+    eval_config = EvalConfig.quick_config(**options) if config.quick else EvalConfig(**options)
+    corpus, note = experiment_corpus(config.corpus, config.seed)
+    results = evaluate(corpus, eval_config, n_jobs=config.jobs, progress=True)
+    results.update(corpus_note=note, machine=machine(), paper_ttsnet=PAPER_TTSNET)
+    return results
+
+
+def markdown(results: dict) -> str:
+    methods, cfg, m = results["methods"], results["config"], results["machine"]
+    folds = len(next(iter(methods.values()))["folds"])
+    lines = [f"`{results.get('command', '')}`", "",
+             f"{results['corpus_note']}; {folds} leave-one-subject-out folds, "
+             f"{cfg['n_presentations']} STDP presentations x {cfg['n_features']} networks; scored "
+             f"by F1 of give on the first tau of each held-out event (mean over folds). Runtime "
+             f"{results['runtime_s']:.0f} s for all methods together ({m['cores']} cores, load "
+             f"average {m['load_15min']:.1f} over the last 15 minutes of the run).", "",
+             f1_table(methods, LABELS), "",
+             "Our numbers come from the synthetic corpus, not the paper's recordings; the paper "
+             "reports its baselines only as curves (Fig. 14), so only TTSNet's values are quoted."]
+    return "\n".join(lines) + "\n"
+
+
+def write_figure14(results: dict, directory: Path) -> list[Path]:
+    directory.mkdir(parents=True, exist_ok=True)
+    paths = [directory / f"figure14.{ext}" for ext in ("json", "md", "png")]
+    paths[0].write_text(json.dumps(results, indent=2))
+    paths[1].write_text(markdown(results))
+    plot_f1_curves(results["methods"], "Figure 14: TTSNet against the baselines", paths[2], LABELS)
+    return paths

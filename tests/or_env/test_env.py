@@ -1,0 +1,277 @@
+"""The Gymnasium environment: API conformance, determinism, timeline rules, rendering, robustness."""
+
+from __future__ import annotations
+
+import re
+import warnings
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import or_env
+from or_env.env import FETCH0, PREPARE, EnvConfig, ScrubNurseEnv
+from or_env.surgeon import SurgeonConfig, SyntheticSurgeon
+from or_env.timeline import SurgeonTimeline
+from or_env.video import VideoWriter, write_video
+from ttsnet.corpus import Event, save_corpus
+
+DOCS = Path(__file__).resolve().parents[2] / "docs" / "ENVIRONMENT.md"
+
+
+@pytest.fixture(scope="module")
+def env():
+    e = ScrubNurseEnv()
+    yield e
+    e.close()
+
+
+def test_the_documented_gymnasium_make_example_runs_as_written(capsys):
+    text = DOCS.read_text()
+    block = re.search(r"## Quick start\s+```python\n(.*?)```", text, re.S).group(1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # gymnasium's passive checker warns on any misfit
+        exec(compile(block, str(DOCS), "exec"), {})
+    assert capsys.readouterr().out.strip() != ""
+
+
+def test_check_env_passes_without_warnings():
+    e = ScrubNurseEnv()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(e, skip_render_check=True)
+    e.close()
+    assert [str(w.message) for w in caught] == []
+
+
+def _rollout(e, seed, actions):
+    obs, _ = e.reset(seed=seed)
+    out = [obs]
+    for a in actions:
+        obs, r, term, trunc, info = e.step(a)
+        out.append((obs, r, info["phase_name"]))
+        if term or trunc:
+            break
+    return e.subject, e.trial, out
+
+
+def _same(a, b):
+    if isinstance(a, dict):
+        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    if isinstance(a, (tuple, list)):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    return bool(np.array_equal(a, b))
+
+
+def test_reset_with_the_same_seed_gives_identical_episodes(env):
+    actions = [6, 0, 0, 3] + [0] * 60 + [1] + [0] * 30
+    first = _rollout(env, 7, actions)
+    second = _rollout(env, 7, actions)
+    assert _same(first, second)
+    other = _rollout(env, 8, actions)
+    assert not _same(first, other)
+
+
+def test_make_vec_async_runs_two_environments():
+    vec = gym.make_vec(or_env.ENV_ID, num_envs=2, vectorization_mode="async")
+    try:
+        obs, _ = vec.reset(seed=3)
+        assert obs["cues"].shape == (2, 20, 50)
+        for _ in range(3):
+            obs, reward, term, trunc, info = vec.step(np.array([2, 0]))
+        assert obs["phase"][0] != 0 and obs["phase"][1] == 0  # only env 0 was told to fetch
+    finally:
+        vec.close()
+
+
+def test_random_actions_in_200_short_episodes_give_no_nan_and_no_mujoco_warning():
+    # 200 episodes x 25 steps (1.25 s of simulated time each; actions change every 50 ms, so the
+    # arm is retargeted constantly) over 4 cached trials, to keep the test near 10 s.
+    e = gym.make(or_env.ENV_ID, max_episode_steps=25)
+    rng = np.random.default_rng(0)
+    steps = 0
+    for episode in range(200):
+        obs, info = e.reset(seed=episode, options={"subject": f"S0{1 + episode % 4}", "trial": 1})
+        while True:
+            obs, reward, term, trunc, info = e.step(int(rng.integers(e.action_space.n)))
+            steps += 1
+            assert np.isfinite(reward)
+            assert all(np.all(np.isfinite(v)) for v in obs.values())
+            assert e.observation_space.contains(obs)
+            if term or trunc:
+                break
+        assert info["mujoco_warnings"] == 0
+        assert np.all(np.isfinite(e.unwrapped.data.qpos))
+    assert steps == 200 * 25
+    e.close()
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.one_of(st.integers(max_value=-1), st.integers(min_value=9), st.floats(), st.booleans(),
+                 st.lists(st.integers(0, 8), min_size=1, max_size=3), st.text(max_size=3)))
+def test_invalid_actions_raise_a_clear_value_error(env, action):
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action"):
+        env.step(action)
+
+
+def test_prepare_hovers_over_the_tray_and_a_following_fetch_starts_from_there(env):
+    from controllers.handover import PHASE_NAMES
+
+    obs, info = env.reset(seed=0, options={"subject": "S01", "trial": 1})
+    home_tcp = env.controller.ik.forward(env.controller.home_q)[0]
+    obs, _, _, _, info = env.step(PREPARE)
+    assert info["phase_name"] == "prepare" and info["ignored"] == ""
+    for _ in range(200):
+        obs, _, _, _, info = env.step(0)
+        if info["phase_name"] == "ready":
+            break
+    assert PHASE_NAMES[obs["phase"]] == "ready"
+    tcp = env.data.site_xpos[env.room.arm.tcp_site]
+    slot = env._ready_item.slot_grip[0]
+    assert np.linalg.norm(tcp[:2] - slot[:2]) < 0.02 and np.linalg.norm(tcp - home_tcp) > 0.1
+    kind = info["oracle"]["requested"]
+    obs, _, _, _, info = env.step(FETCH0 + env.instruments.index(kind))
+    assert info["phase_name"] == "to_slot"
+    for _ in range(400):
+        obs, _, _, _, info = env.step(0)
+        if info["phase_name"] == "present":
+            break
+    assert info["phase_name"] == "present"
+    obs, _, _, _, info = env.step(PREPARE)  # holding an instrument: ignored, with the reason
+    assert "empty-handed" in info["ignored"]
+
+
+def test_a_wrong_instrument_is_refused_penalised_and_the_surgeon_waits_for_the_right_one(env):
+    obs, info = env.reset(seed=0, options={"subject": "S01", "trial": 1})
+    kinds = env.instruments
+    first = info["oracle"]["requested"]
+    wrong = next(k for k in kinds if k != first)
+    obs, r, term, trunc, info = env.step(FETCH0 + kinds.index(wrong))
+    rewards, penalised = [], False
+    while info["requests_done"] == 0:
+        if info["wrong_deliveries"] and obs["target"] != 1 + kinds.index(first):
+            penalised = True
+            obs, r, term, trunc, info = env.step(FETCH0 + kinds.index(first))  # take it back, fetch
+        else:
+            obs, r, term, trunc, info = env.step(0)
+        rewards.append(r)
+        assert not (term or trunc)
+    req = info["request"]
+    assert penalised and req["instrument"] == first and req["wrong_deliveries"] == 1
+    assert req["surgeon_idle_s"] > 0
+    assert min(rewards) <= -EnvConfig().wrong_delivery_penalty
+    assert sum(rewards) == pytest.approx(-req["surgeon_idle_s"] - EnvConfig().wrong_delivery_penalty)
+    # waiting delayed the trial: the recording advanced by (steps - waiting frames)
+    tl = env._timeline
+    assert tl.t == tl.step_index - req["idle_frames"]
+    assert obs["in_hand"] == 1 + kinds.index(first) and obs["delivered"].sum() == 1
+
+
+def test_corpus_trials_replay_their_recorded_frames_as_observations(tmp_path):
+    corpus = SyntheticSurgeon(SurgeonConfig(n_subjects=2, n_trials=1, seed=5)).corpus()
+    save_corpus(corpus, tmp_path / "c")
+    e = ScrubNurseEnv(corpus=tmp_path / "c")
+    obs, _ = e.reset(seed=0, options={"subject": "S02", "trial": 1})
+    frames = corpus.recordings[("S02", 1)].signals
+    for _ in range(30):
+        obs, *_ = e.step(0)
+    shown = frames[11:31]  # 31 frames shown so far, the window holds the latest 20
+    np.testing.assert_allclose(obs["cues"], np.nan_to_num(shown, nan=0.0), rtol=1e-6, atol=1e-4)
+    np.testing.assert_array_equal(obs["dropout"], np.isnan(shown))
+    with pytest.raises(ValueError, match="no trial"):
+        e.reset(options={"subject": "S02", "trial": 9})
+    e.close()
+
+
+def test_rgb_array_rendering_and_the_video_helper(tmp_path):
+    e = ScrubNurseEnv(render_mode="rgb_array", width=160, height=120, camera="nurse")
+    e.reset(seed=1)
+    frames = [e.render()]
+    for _ in range(3):
+        e.step(2)
+        frames.append(e.render())
+    e.close()
+    assert frames[0].shape == (120, 160, 3) and frames[0].dtype == np.uint8
+    assert frames[0].std() > 5  # a picture, not a blank
+    for name in ("clip.gif", "clip.mp4"):
+        assert write_video(tmp_path / name, frames).stat().st_size > 1000
+    with pytest.raises(ValueError, match="mp4 or .gif"):
+        write_video(tmp_path / "clip.avi", frames)
+    with pytest.raises(ValueError, match="frame 1 must be an H x W x 3 uint8 image"):
+        write_video(tmp_path / "odd.mp4", [frames[0], frames[1][:60]])
+    with pytest.raises(ValueError, match="no frames"):
+        write_video(tmp_path / "empty.mp4", [])
+
+
+def test_video_writer_appends_frames_one_at_a_time(tmp_path):
+    frame = np.zeros((48, 64, 3), np.uint8)
+    with VideoWriter(tmp_path / "ramp.mp4", fps=10) as writer:
+        for k in range(30):
+            frame[:, : 2 * k + 2] = 200
+            writer.append(frame)
+    assert writer.count == 30
+    import imageio.v2 as imageio
+    with imageio.get_reader(tmp_path / "ramp.mp4") as reader:
+        assert reader.count_frames() == 30
+
+
+def test_bad_reset_options_and_config_values_are_rejected(env):
+    with pytest.raises(ValueError, match="unknown keys"):
+        env.reset(options={"subjet": "S01"})
+    with pytest.raises(ValueError, match="unknown subject"):
+        env.reset(options={"subject": "nobody"})
+    with pytest.raises(ValueError, match="window"):
+        EnvConfig(window=0)
+    with pytest.raises(ValueError, match="render_mode"):
+        ScrubNurseEnv(render_mode="video")
+
+
+def _fake_timeline(waiting_value=7.0):
+    signals = np.arange(10, dtype=float)[:, None] * np.ones((1, 2))
+    events = [Event("A", 1, 2, 4, "give", "scalpel"), Event("A", 1, 5, 7, "keep", None),
+              Event("A", 1, 7, 9, "give", "hemostat")]
+    return SurgeonTimeline(signals, events, lambda n: np.full((n, 2), waiting_value), 20.0, 3)
+
+
+def test_timeline_inserts_waiting_frames_until_the_right_instrument_arrives():
+    tl = _fake_timeline()
+    shown = []
+    for _ in range(6):  # frames 0..3 play, then the surgeon waits (request 1 ended at frame 4)
+        tl.mark_started()
+        shown.append(tl.frame()[0])
+        tl.advance(robot_idle=True)
+    assert shown == [0, 1, 2, 3, 7, 7] and tl.waiting and tl.t == 4
+    assert not tl.deliver("hemostat")  # the wrong kind is not taken
+    tl.refuse()
+    assert tl.deliver("scalpel") and not tl.waiting
+    req = tl.requests[0]
+    assert (req.idle_frames, req.wrong_deliveries, req.robot_idle_frames) == (2, 1, 6)
+    assert req.as_dict(20.0)["handover_s"] == pytest.approx((6 - 2 + 1) / 20.0)
+    tl.advance(robot_idle=False)
+    assert tl.frame()[0] == 5  # the recording resumes where it stopped
+
+
+def test_timeline_rejects_events_outside_the_recording():
+    with pytest.raises(ValueError, match="outside"):
+        SurgeonTimeline(np.zeros((5, 2)), [Event("A", 1, 3, 9, "give", "scalpel")],
+                        lambda n: np.zeros((n, 2)))
+
+
+def test_human_rendering_without_a_display_is_a_clear_error(monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    e = ScrubNurseEnv(render_mode="human")
+    with pytest.raises(RuntimeError, match="needs a display"):
+        e.reset(seed=0)
+    e.close()
+    monkeypatch.setenv("DISPLAY", ":0")
+    monkeypatch.setenv("MUJOCO_GL", "egl")
+    e = ScrubNurseEnv(render_mode="human")
+    with pytest.raises(RuntimeError, match="MUJOCO_GL=egl cannot"):
+        e.reset(seed=0)
+    e.close()

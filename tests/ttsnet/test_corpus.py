@@ -1,0 +1,382 @@
+"""Corpus files: the exact layout, round trips and a clear error for every bad file."""
+
+import json
+import string
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+from ttsnet.corpus import Corpus, Event, Recording, load_corpus, save_corpus
+
+CHANNELS = ["a.x", "b.y", "c.z"]
+INSTRUMENTS = ["knife", "clamp"]
+
+
+def small_corpus(channels=CHANNELS, instruments=INSTRUMENTS, subjects=("P1", "P2"), n=30, seed=0):
+    rng = np.random.default_rng(seed)
+    recs, events = {}, []
+    for s in subjects:
+        for t in (1, 2):
+            x = np.round(rng.normal(size=(n, len(channels))), 3)
+            x[rng.random(x.shape) < 0.1] = np.nan
+            recs[(s, t)] = Recording(s, t, x)
+            events.append(Event(s, t, 2, 10, "keep", None))
+            events.append(Event(s, t, 12, 20, "give", instruments[t % len(instruments)]))
+    return Corpus(20.0, list(channels), list(instruments), events, recs)
+
+
+def write(tmp_path, corpus=None):
+    d = tmp_path / "c"
+    save_corpus(corpus or small_corpus(), d)
+    return d
+
+
+def lines_of(path):
+    return path.read_text().splitlines()
+
+
+def put(path, lines):
+    path.write_text("\n".join(lines) + "\n")
+
+
+def set_fields(path, index, fields):
+    """Rewrite line ``index`` (0 = header) of a CSV file with ``{column position: value}``."""
+    ls = lines_of(path)
+    row = ls[index].split(",")
+    for column, value in fields.items():
+        row[column] = value
+    ls[index] = ",".join(row)
+    put(path, ls)
+
+
+def assert_error(d, file, line, field=None, **kw):
+    with pytest.raises(ValueError) as info:
+        load_corpus(d, **kw)
+    msg = str(info.value)
+    assert file in msg and f"line {line}" in msg, msg
+    if field is not None:
+        assert f"'{field}'" in msg, msg
+    return msg
+
+
+# ----------------------------------------------------------------------------- valid corpora
+def test_round_trip_keeps_meta_events_and_signals_with_nan(tmp_path):
+    c = small_corpus()
+    back = load_corpus(write(tmp_path, c))
+    assert back.channels == CHANNELS and back.instruments == INSTRUMENTS and back.rate_hz == 20.0
+    assert back.events == c.events
+    assert list(back.recordings) == list(c.recordings)
+    for k, r in c.recordings.items():
+        assert np.array_equal(back.recordings[k].signals, r.signals, equal_nan=True)
+
+
+def test_files_have_the_exact_headers_of_the_layout(tmp_path):
+    d = write(tmp_path)
+    assert lines_of(d / "events.csv")[0] == "subject,trial,start_frame,end_frame,label,instrument"
+    assert lines_of(d / "signals.csv")[0] == "subject,trial,frame,a.x,b.y,c.z"
+    assert json.loads((d / "meta.json").read_text()) == {
+        "rate_hz": 20.0, "channels": CHANNELS, "instruments": INSTRUMENTS}
+    assert lines_of(d / "events.csv")[1] == "P1,1,2,10,keep,"
+
+
+def test_dropout_is_written_as_an_empty_field(tmp_path):
+    c = small_corpus()
+    c.recordings[("P1", 1)].signals[0] = [np.nan, 1.5, np.nan]
+    d = write(tmp_path, c)
+    assert lines_of(d / "signals.csv")[1] == "P1,1,0,,1.5,"
+
+
+def test_corpus_without_signals_loads_for_next_instrument_prediction(tmp_path):
+    d = write(tmp_path)
+    (d / "signals.csv").unlink()
+    c = load_corpus(d)
+    assert c.recordings == {} and len(c.events) == 8
+    assert c.instrument_sequences()[("P1", 1)] == ["clamp"]
+
+
+def test_signals_false_skips_signals_even_if_present(tmp_path):
+    c = load_corpus(write(tmp_path), signals=False)
+    assert c.recordings == {}
+    with pytest.raises(ValueError, match="no signals for this recording"):
+        c.event_segments()
+
+
+def test_helpers_subjects_segments_labels_sequences(tmp_path):
+    c = load_corpus(write(tmp_path))
+    assert c.subjects == ["P1", "P2"]
+    segs = c.event_segments()
+    assert [s.shape for s in segs[:2]] == [(8, 3), (8, 3)]
+    assert np.array_equal(segs[1], c.recordings[("P1", 1)].signals[12:20], equal_nan=True)
+    assert c.labels().tolist() == [0, 1] * 4
+    stats = c.statistics()
+    assert stats["events_per_label"] == {"keep": 4, "give": 4}
+    assert stats["n_frames"] == 120
+
+
+ids = st.text(alphabet=string.ascii_letters + string.digits + "_-", min_size=1, max_size=6)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(channels=st.lists(ids.map(lambda s: "ch." + s), min_size=1, max_size=7, unique=True),
+       instruments=st.lists(ids, min_size=1, max_size=5, unique=True),
+       subjects=st.lists(ids, min_size=1, max_size=3, unique=True))
+def test_any_channel_count_instrument_list_and_subject_ids_round_trip(tmp_path, channels,
+                                                                      instruments, subjects):
+    c = small_corpus(channels, instruments, subjects)
+    d = tmp_path / "h"
+    save_corpus(c, d)
+    back = load_corpus(d)
+    assert back.channels == channels and back.instruments == instruments
+    assert back.events == c.events
+    for k, r in c.recordings.items():
+        assert np.array_equal(back.recordings[k].signals, r.signals, equal_nan=True)
+
+
+# ----------------------------------------------------------------------------- bad files by hand
+@pytest.mark.parametrize("name", ["meta.json", "events.csv"])
+def test_missing_file_is_named(tmp_path, name):
+    d = write(tmp_path)
+    (d / name).unlink()
+    with pytest.raises(ValueError, match=f"{name}: missing file"):
+        load_corpus(d)
+
+
+def test_missing_meta_field_is_named(tmp_path):
+    d = write(tmp_path)
+    (d / "meta.json").write_text(json.dumps({"rate_hz": 20, "channels": CHANNELS}))
+    with pytest.raises(ValueError, match="meta.json: field 'instruments': missing"):
+        load_corpus(d)
+
+
+def test_missing_events_column(tmp_path):
+    d = write(tmp_path)
+    ls = lines_of(d / "events.csv")
+    put(d / "events.csv", [",".join(r.split(",")[:5]) for r in ls])
+    msg = assert_error(d, "events.csv", 1)
+    assert "missing column 'instrument'" in msg
+
+
+def test_missing_signals_key_column(tmp_path):
+    d = write(tmp_path)
+    ls = lines_of(d / "signals.csv")
+    put(d / "signals.csv", [r.split(",", 1)[1] for r in ls])
+    assert "missing column 'subject'" in assert_error(d, "signals.csv", 1)
+
+
+def test_channel_count_mismatch(tmp_path):
+    d = write(tmp_path)
+    ls = lines_of(d / "signals.csv")
+    put(d / "signals.csv", [r.rsplit(",", 1)[0] for r in ls])
+    assert "channel count mismatch: 2 channel columns, meta.json lists 3" in \
+        assert_error(d, "signals.csv", 1)
+
+
+def test_channel_name_out_of_meta_order(tmp_path):
+    d = write(tmp_path)
+    ls = lines_of(d / "signals.csv")
+    ls[0] = "subject,trial,frame,b.y,a.x,c.z"
+    put(d / "signals.csv", ls)
+    assert "column 4 is 'b.y', expected channel 'a.x'" in assert_error(d, "signals.csv", 1)
+
+
+def test_row_with_too_few_fields(tmp_path):
+    d = write(tmp_path)
+    ls = lines_of(d / "signals.csv")
+    ls[5] = ls[5].rsplit(",", 1)[0]
+    put(d / "signals.csv", ls)
+    assert "expected 6 fields" in assert_error(d, "signals.csv", 6)
+
+
+def test_frame_gap_names_line_and_field(tmp_path):
+    d = write(tmp_path)
+    ls = lines_of(d / "signals.csv")
+    del ls[10]  # frame 9 of P1/1 missing: line 11 now holds frame 10
+    put(d / "signals.csv", ls)
+    assert "expected 9" in assert_error(d, "signals.csv", 11, "frame")
+
+
+def test_recording_not_starting_at_frame_0(tmp_path):
+    d = write(tmp_path)
+    ls = lines_of(d / "signals.csv")
+    del ls[1]
+    put(d / "signals.csv", ls)
+    assert_error(d, "signals.csv", 2, "frame")
+
+
+def test_event_outside_the_signal(tmp_path):
+    d = write(tmp_path)
+    ls = lines_of(d / "events.csv")
+    ls[2] = "P1,1,12,31,give,clamp"  # the recording has 30 frames
+    put(d / "events.csv", ls)
+    assert "outside the signal" in assert_error(d, "events.csv", 3, "end_frame")
+
+
+def test_event_of_a_recording_without_signals(tmp_path):
+    d = write(tmp_path)
+    ls = lines_of(d / "events.csv")
+    ls[2] = "P9,1,12,20,give,clamp"
+    put(d / "events.csv", ls)
+    assert "no signals for recording P9/1" in assert_error(d, "events.csv", 3)
+
+
+def test_overlapping_events(tmp_path):
+    d = write(tmp_path)
+    ls = lines_of(d / "events.csv")
+    ls[2] = "P1,1,9,20,give,clamp"  # keep event is [2, 10)
+    put(d / "events.csv", ls)
+    msg = assert_error(d, "events.csv", 3, "start_frame")
+    assert "overlaps [2, 10) (" in msg and "line 2)" in msg
+
+
+def test_unknown_label(tmp_path):
+    d = write(tmp_path)
+    ls = lines_of(d / "events.csv")
+    ls[1] = "P1,1,2,10,hold,"
+    put(d / "events.csv", ls)
+    assert "'hold'" in assert_error(d, "events.csv", 2, "label")
+
+
+def test_unknown_instrument(tmp_path):
+    d = write(tmp_path)
+    ls = lines_of(d / "events.csv")
+    ls[2] = "P1,1,12,20,give,spoon"
+    put(d / "events.csv", ls)
+    assert "unknown instrument 'spoon'" in assert_error(d, "events.csv", 3, "instrument")
+
+
+def test_keep_event_with_an_instrument(tmp_path):
+    d = write(tmp_path)
+    ls = lines_of(d / "events.csv")
+    ls[1] = "P1,1,2,10,keep,knife"
+    put(d / "events.csv", ls)
+    assert_error(d, "events.csv", 2, "instrument")
+
+
+def test_non_numeric_signal_value(tmp_path):
+    d = write(tmp_path)
+    set_fields(d / "signals.csv", 7, {4: "1.2.3"})
+    assert "'1.2.3'" in assert_error(d, "signals.csv", 8, "b.y")
+
+
+def test_non_integer_trial_in_signals(tmp_path):
+    d = write(tmp_path)
+    set_fields(d / "signals.csv", 3, {1: "1.5"})
+    assert_error(d, "signals.csv", 4, "trial")
+
+
+def test_non_integer_event_frame(tmp_path):
+    d = write(tmp_path)
+    ls = lines_of(d / "events.csv")
+    ls[4] = "P1,2,12,twenty,give,knife"
+    put(d / "events.csv", ls)
+    assert_error(d, "events.csv", 5, "end_frame")
+
+
+def test_infinite_signal_value(tmp_path):
+    d = write(tmp_path)
+    set_fields(d / "signals.csv", 2, {3: "inf"})
+    assert_error(d, "signals.csv", 3, "a.x")
+
+
+def test_invalid_json_names_the_line(tmp_path):
+    d = write(tmp_path)
+    (d / "meta.json").write_text('{\n "rate_hz": 20,\n "channels": [\n}')
+    assert_error(d, "meta.json", 4)
+
+
+def test_save_rejects_an_inconsistent_corpus():
+    c = small_corpus()
+    c.events.append(Event("P1", 1, 25, 40, "keep", None))
+    with pytest.raises(ValueError, match="outside the signal"):
+        c.validate()
+
+
+# ----------------------------------------------------------------------------- bad files, generated
+not_a_number = st.text(alphabet=string.ascii_letters + "#$%:;", min_size=1, max_size=5).filter(
+    lambda s: s.lower() not in {"nan", "inf", "infinity"})
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(row=st.integers(1, 120), col=st.integers(0, 2), token=not_a_number)
+def test_generated_non_numeric_signal_names_line_and_channel(tmp_path, row, col, token):
+    d = write(tmp_path)
+    set_fields(d / "signals.csv", row, {3 + col: token})
+    assert_error(d, "signals.csv", row + 1, CHANNELS[col])
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(row=st.integers(1, 8), label=st.text(alphabet=string.ascii_letters, min_size=1,
+                                            max_size=6).filter(lambda s: s not in ("give", "keep")))
+def test_generated_unknown_label_names_line(tmp_path, row, label):
+    d = write(tmp_path)
+    set_fields(d / "events.csv", row, {4: label, 5: ""})
+    assert_error(d, "events.csv", row + 1, "label")
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(row=st.integers(2, 120))
+def test_generated_frame_gap_names_the_line_after_the_gap(tmp_path, row):
+    d = write(tmp_path)
+    ls = lines_of(d / "signals.csv")
+    subject, trial, frame = ls[row].split(",")[:3]
+    if frame == "0":  # deleting a recording's first row makes the next row start at frame 1
+        expect_line = row
+    else:
+        nxt = ls[row + 1].split(",") if row + 1 < len(ls) else None
+        expect_line = row if nxt and nxt[:2] == [subject, trial] else None
+    del ls[row]
+    put(d / "signals.csv", ls)
+    if expect_line is None:  # the last frame of a recording removed: still a valid file
+        assert load_corpus(d).recordings[(subject, int(trial))].n_frames == 29
+    else:
+        assert_error(d, "signals.csv", expect_line + 1, "frame")
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(start=st.integers(0, 28), length=st.integers(1, 10))
+def test_generated_overlap_or_outside_event_is_reported_on_its_line(tmp_path, start, length):
+    d = write(tmp_path)
+    ls = lines_of(d / "events.csv")
+    ls.append(f"P2,2,{start},{start + length},keep,")
+    put(d / "events.csv", ls)
+    end = start + length
+    overlaps = (start < 10 and end > 2) or (start < 20 and end > 12)
+    if overlaps or end > 30:
+        assert_error(d, "events.csv", len(ls), "start_frame" if overlaps else "end_frame")
+    else:
+        assert len(load_corpus(d).events) == 9
+
+
+# ----------------------------------------------------------------------------- command line
+def test_cli_make_check_plot_round_trip(tmp_path, capsys):
+    from ornurse.cli import main
+
+    d = tmp_path / "syn"
+    assert main(["corpus", "make", str(d), "--subjects", "2", "--trials", "1", "--seed", "4"]) == 0
+    assert main(["corpus", "check", str(d)]) == 0
+    out = capsys.readouterr().out
+    assert f"{d}: OK" in out and "2 subjects, 2 recordings" in out
+    png = tmp_path / "t.png"
+    assert main(["corpus", "plot", str(d), "--subject", "S01", "--trial", "1", "--out", str(png)]) == 0
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    c = load_corpus(d)
+    assert len(c.channels) == 50 and c.subjects == ["S01", "S02"]
+    capsys.readouterr()
+    assert main(["corpus", "features", str(d), "--m", "3"]) == 0
+    table = capsys.readouterr().out.strip().splitlines()
+    assert table[1].split() == ["Rank", "Feature", "Chi2"] and len(table) == 2 + 3
+    chi2 = [float(row.split()[-1]) for row in table[2:]]
+    assert chi2 == sorted(chi2, reverse=True) and chi2[0] > 0
+
+
+def test_cli_check_reports_a_bad_file_as_one_error_line(tmp_path, capsys):
+    from ornurse.cli import main
+
+    d = write(tmp_path)
+    ls = lines_of(d / "events.csv")
+    ls[1] = "P1,1,2,10,hold,"
+    put(d / "events.csv", ls)
+    assert main(["corpus", "check", str(d)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "events.csv: line 2: field 'label'" in err[0]

@@ -1,0 +1,93 @@
+"""Leave-one-subject-out evaluation and the ``ttsnet eval`` command."""
+
+import json
+
+import numpy as np
+import pytest
+
+from or_env.surgeon import SurgeonConfig, SyntheticSurgeon
+from ornurse.cli import main
+from ttsnet.corpus import Corpus, save_corpus
+from ttsnet.evaluate import DEFAULT_TAUS, EvalConfig, auc, evaluate, summarise
+
+
+@pytest.fixture(scope="module")
+def small_corpus():
+    return SyntheticSurgeon(SurgeonConfig(n_subjects=3, n_trials=1, seed=1)).corpus()
+
+
+TINY = dict(n_presentations=30, n_features=2, taus=(0.1, 0.5, 1.0), max_folds=2)
+
+
+def test_auc_of_a_constant_curve_is_that_constant_and_of_a_ramp_its_mean():
+    assert auc(DEFAULT_TAUS, [0.7] * 10) == pytest.approx(0.7)
+    assert auc([0.0, 1.0], [0.0, 1.0]) == pytest.approx(0.5)
+    assert auc([0.5], [0.3]) == pytest.approx(0.3)
+
+
+def test_summary_gives_mean_median_and_mad_per_tau():
+    folds = [{"subject": s, "f1": {"0.5": v}} for s, v in zip("abc", (0.2, 0.4, 0.9))]
+    s = summarise(folds, (0.5,))
+    assert s["f1"]["0.5"] == pytest.approx(0.5)
+    assert s["f1_median"]["0.5"] == pytest.approx(0.4)
+    assert s["f1_mad"]["0.5"] == pytest.approx(0.2)
+
+
+def test_results_follow_the_documented_schema(small_corpus):
+    results = evaluate(small_corpus, EvalConfig(**TINY))
+    assert set(results) == {"corpus", "config", "methods", "runtime_s"}
+    ttsnet = results["methods"]["ttsnet"]
+    assert list(ttsnet["f1"]) == ["0.1", "0.5", "1.0"]
+    assert [f["subject"] for f in ttsnet["folds"]] == small_corpus.subjects[:2]
+    assert all(0.0 <= v <= 1.0 for v in ttsnet["f1"].values())
+    assert results["corpus"]["give"] + results["corpus"]["keep"] == results["corpus"]["events"]
+
+
+def test_the_same_seed_gives_the_same_results(small_corpus):
+    config = EvalConfig(**dict(TINY, max_folds=1))
+    a, b = evaluate(small_corpus, config), evaluate(small_corpus, config)
+    assert a["methods"] == b["methods"]
+
+
+def test_folds_run_on_a_dask_local_cluster_with_the_same_numbers(small_corpus):
+    pytest.importorskip("dask.distributed")
+    config = EvalConfig(**TINY)
+    local = evaluate(small_corpus, config)
+    dask = evaluate(small_corpus, config, backend="dask")
+    assert dask["methods"]["ttsnet"]["folds"] == local["methods"]["ttsnet"]["folds"]
+
+
+def test_fewer_than_two_subjects_is_a_clear_error(small_corpus):
+    one = Corpus(small_corpus.rate_hz, small_corpus.channels, small_corpus.instruments,
+                 [e for e in small_corpus.events if e.subject == small_corpus.subjects[0]],
+                 {k: r for k, r in small_corpus.recordings.items() if k[0] == small_corpus.subjects[0]})
+    with pytest.raises(ValueError, match="at least two subjects"):
+        evaluate(one, EvalConfig(**TINY))
+
+
+@pytest.mark.parametrize("bad,message", [
+    (dict(methods=("nope",)), "unknown"),
+    (dict(taus=(0.0,)), "tau must lie in"),
+    (dict(taus=()), "at least one tau"),
+])
+def test_bad_configuration_is_rejected(bad, message):
+    with pytest.raises(ValueError, match=message):
+        EvalConfig(**bad)
+
+
+def test_eval_command_writes_results_json(small_corpus, tmp_path, capsys):
+    save_corpus(small_corpus, tmp_path / "c")
+    code = main(["eval", str(tmp_path / "c"), "--out", str(tmp_path / "r.json"), "--quick",
+                 "--taus", "0.2,1.0"])
+    assert code == 0
+    results = json.loads((tmp_path / "r.json").read_text())
+    assert list(results["methods"]["ttsnet"]["f1"]) == ["0.2", "1.0"]
+    assert results["config"]["quick"] is True
+    assert "| ttsnet |" in capsys.readouterr().out
+
+
+def test_eval_command_reports_a_missing_corpus_in_one_line(tmp_path, capsys):
+    code = main(["eval", str(tmp_path / "none"), "--out", str(tmp_path / "r.json")])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "error" in err and "Traceback" not in err

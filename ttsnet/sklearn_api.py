@@ -1,0 +1,66 @@
+"""scikit-learn plumbing shared by TTSNet's estimators: input tags and frame validation.
+
+Two kinds of input:
+
+- a turn-taking classifier takes ``X`` as a list of (L_k frames x M channels) arrays, one per
+  event, L_k differing between events (equal-length events may also come as one
+  (n_events x L x M) array). It takes no 2-D (samples x features) matrix, so scikit-learn's
+  data-driven checks (which build 2-D matrices) do not apply; :func:`event_list_tags` says so.
+- a preprocessing step or the quantiser takes one 2-D (frames x channels) array, validated by
+  scikit-learn's ``validate_data`` (so it passes the full check suite), or a list of such arrays
+  (recordings or events), each validated the same way; :func:`check_frames`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from sklearn.utils import Tags
+from sklearn.utils.validation import check_array, validate_data
+
+from ttsnet.errors import InputError
+
+
+def event_list_tags(tags: Tags) -> Tags:
+    """Mark ``tags`` (from ``super().__sklearn_tags__()``) as taking lists of events."""
+    tags.input_tags.two_d_array = False
+    tags.input_tags.three_d_array = True
+    tags.input_tags.allow_nan = False
+    return tags
+
+
+def check_frames(estimator, X, *, reset: bool, allow_nan: bool) -> tuple[list[np.ndarray], bool]:
+    """Validate ``X`` (one (L, M) array or a list/tuple of them) as float64 frames.
+
+    Returns ``(arrays, single)``, ``single`` telling whether ``X`` was one array (so the
+    transform returns one). With ``reset`` the channel count is stored as
+    ``estimator.n_features_in_``; without it, it must match. NaN is allowed only with
+    ``allow_nan`` (a dropout); inf never."""
+    name = type(estimator).__name__
+    if not isinstance(X, (list, tuple)):
+        a = validate_data(estimator, X, reset=reset, dtype=np.float64,
+                          ensure_all_finite="allow-nan")
+        _check_nan(a, allow_nan, f"{name}: input")
+        return [np.ascontiguousarray(a)], True
+    if not X:
+        raise InputError(f"{name}: got an empty list")
+    items = []
+    for i, x in enumerate(X):
+        try:
+            a = check_array(x, dtype=np.float64, ensure_all_finite="allow-nan",
+                            input_name=f"item {i}")
+        except ValueError as err:
+            raise InputError(f"{name}: item {i}: {err}") from None
+        _check_nan(a, allow_nan, f"{name}: item {i}")
+        expected = (items[0].shape[1] if items else None) if reset else estimator.n_features_in_
+        if expected is not None and a.shape[1] != expected:
+            raise InputError(f"{name}: item {i} has {a.shape[1]} channels, "
+                             f"{'item 0 has' if reset else 'fitted with'} {expected}")
+        items.append(np.ascontiguousarray(a))
+    if reset:
+        estimator.n_features_in_ = items[0].shape[1]
+    return items, False
+
+
+def _check_nan(a: np.ndarray, allow_nan: bool, where: str) -> None:
+    if not allow_nan and np.isnan(a).any():
+        raise InputError(f"{where} contains NaN (fill dropouts first, e.g. with DropoutFiller)")
