@@ -123,7 +123,7 @@ def main(argv: list[str]) -> int:
     result = {
         "episodes": len(episodes),
         "env_steps": plain_steps,
-        "substeps_per_step": env.config.substeps,
+        "substeps_per_step": env.frame_skip,
         "env_steps_per_s": plain_steps / plain_wall,
         "env_ms_per_step": 1e3 * plain_wall / plain_steps,
         "physics_ms_per_step": 1e3 * physics_s / inst_steps,

@@ -30,6 +30,8 @@ SECTIONS = (
     ("TTSNet: partial-observation modes", "modes"),
     ("TTSNet against the baselines (paper Fig. 14)", "figure14"),
     ("Next-instrument prediction (paper Table 3)", "table3"),
+    ("Next-instrument prediction without over-sampling; the robot's calibrated model",
+     "next_instrument"),
     ("Streaming TTSNet: latency, memory, detection", "streaming"),
     ("Environment speed", "env_speed"),
     ("Efficiency: proactive against reactive", "efficiency"),

@@ -1,14 +1,28 @@
 """The scrub nurse's command set: what a policy may say and the environment's action space means.
 
-``Discrete(FETCH0 + K)`` over the K instrument kinds of the tray, in the tray's order:
-0 noop, 1 cancel (put back, go home), 2 prepare (pre-position above the tray), 3 ask the surgeon
-"which one?" (the answer comes through the speech recogniser, ``obs["heard"]``), FETCH0 + j fetch
-kind j.
+``Discrete(n_actions(K))`` over the K instrument kinds of the tray, in the tray's order:
+
+- 0 noop; 1 cancel (put back, go home); 2 prepare (pre-position above the tray);
+- 3 ask the surgeon "which one?" (the answer comes through the speech recogniser, ``obs["heard"]``);
+- 4 present: hand the staged instrument over (from the staging pose, or on arrival there);
+- FETCH0 + j fetch kind j and present it;
+- FETCH0 + K + j stage kind j: fetch it and hold it at the staging pose near the handover point,
+  out of the surgeon's way, until a present (or a fetch of the same kind).
 """
 
-NOOP, CANCEL, PREPARE, ASK, FETCH0 = 0, 1, 2, 3, 4
+NOOP, CANCEL, PREPARE, ASK, PRESENT, FETCH0 = 0, 1, 2, 3, 4, 5
 
 
 def fetch(kind_index: int) -> int:
     """The action that fetches and presents the instrument kind at ``kind_index``."""
     return FETCH0 + kind_index
+
+
+def stage(kind_index: int, n_kinds: int) -> int:
+    """The action that fetches the kind at ``kind_index`` (of ``n_kinds``) to the staging pose."""
+    return FETCH0 + n_kinds + kind_index
+
+
+def n_actions(n_kinds: int) -> int:
+    """Size of the discrete action space for a tray of ``n_kinds`` instrument kinds."""
+    return FETCH0 + 2 * n_kinds

@@ -1,32 +1,44 @@
-"""The scrub-nurse motion: fetch an instrument from its tray slot and present it, handle first.
+"""The scrub-nurse motion: fetch an instrument from its tray slot, stage it, present it handle first.
 
-A fetch runs through these phases (:class:`Phase`), each a jerk-limited joint move to an IK goal
-or a dwell:
+A fetch runs through these phases (:class:`Phase`), each a jerk-limited joint move to an IK goal,
+a dwell, or a hold:
 
     idle -> to_slot (above the slot) -> descend (tool face on the instrument) -> grasp (magnet on)
-    -> lift -> transit (short of the surgeon's hand) -> to_handover (handle into the palm)
-    -> present (holding still, following the hand) -> release (magnet off, the surgeon's hand
-    holds it) -> retreat -> home -> idle
+    -> lift -> transit (to the staging pose, short of the surgeon's hand)
+    -> staged (holding there, out of the surgeon's way, until presented)
+    -> to_handover (handle into the palm) -> present (following the hand) -> release (magnet off,
+    the surgeon's hand holds it) -> retreat -> home -> idle
 
 and putting an instrument back (cancel, or a different instrument requested while one is held):
 
     return (above its slot) -> place -> ungrasp (magnet off) -> lift -> (to_slot of the next
     instrument | home)
 
+Every transition taken when a leg ends is one row of :data:`TRANSITIONS` (from phase, condition,
+to phase, goal, effect, blended); the commands below only set the job and re-plan the leg in
+progress.
+
 Commands while busy (this is what the environment's actions map to):
-- ``fetch(item)`` for the instrument already being fetched or held: nothing changes.
-- ``fetch(item)`` while moving to another slot empty-handed: re-planned to the new slot from the
-  current state.
-- ``fetch(item)`` while holding another instrument: that one is put back first, then ``item`` is
-  fetched.
-- ``fetch(item)`` during release, retreat or the lift after putting one back: ``item`` is fetched
-  when that motion ends.
+- ``fetch(item)``: fetch and present. For the instrument already being fetched or held: it is
+  presented (at once if staged, on arrival otherwise). While moving to another slot
+  empty-handed: re-planned to the new slot. While holding another instrument: that one is put
+  back first. During release, retreat or the lift after putting one back: when that motion ends.
+- ``stage(item)``: the same as ``fetch`` but the instrument waits at the staging pose
+  (``staged``) until ``present()``; for the instrument already being fetched it changes nothing.
+- ``present()``: present the held or fetched instrument (from ``staged`` at once).
 - ``cancel()``: a held instrument is put back, then home; empty-handed, straight home (after
   lifting clear of the tray when it was descending).
 - ``prepare(slot)``: pre-positioning. An empty-handed arm with no job (idle, going home, or
   already prepared) moves above ``slot`` and waits there (``prepare -> ready``), so that a
-  fetch that follows starts close to the tray; anything else ignores it. ``fetch`` from there
-  goes to its slot, ``cancel`` goes home.
+  fetch that follows starts close to the tray; anything else ignores it.
+
+Motion (issue 13, item 2): free-space legs use the trajectory's limits (the full UR5e limits by
+default); a leg whose tool path comes within ``near_hand_distance`` of the surgeon's hand is
+time-scaled so that the tool (and the handle it carries) moves at most ``near_hand_speed`` there;
+legs that need not stop at their goal (``blended`` rows) hand over to the next leg
+``blend_s`` before they end, so the arm flows through the waypoint. In ``present`` the arm
+tracks the palm (re-planned whenever the hand has moved ``retarget_distance``) without leaving
+``present``.
 
 Grasping is a weld equality constraint between the magnet and the instrument (an electromagnetic
 gripper), switched on only when the tool face is within ``grasp_tolerance`` of the instrument's
@@ -38,8 +50,10 @@ Units: metres, radians, seconds (simulation clock).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+from dataclasses import dataclass
 from enum import IntEnum
+from typing import Callable, NamedTuple
 
 import mujoco
 import numpy as np
@@ -68,10 +82,14 @@ class Phase(IntEnum):
     HOME = 13
     PREPARE = 14
     READY = 15
+    STAGED = 16
 
 
 PHASE_NAMES: tuple[str, ...] = tuple(p.name.lower() for p in Phase)
 _DWELLS = (Phase.GRASP, Phase.RELEASE, Phase.UNGRASP)
+_HOLDS = (Phase.IDLE, Phase.READY, Phase.STAGED, Phase.PRESENT)
+# Phases in which the arm waits (for the surgeon or a command) rather than works.
+WAITING_PHASES = (Phase.IDLE, Phase.READY, Phase.STAGED)
 
 
 def weld_attach(model: mujoco.MjModel, data: mujoco.MjData, eq_id: int) -> None:
@@ -116,6 +134,12 @@ class Item:
     handle_in_body: np.ndarray  # handle point (pos) in the body frame
     slot_grip: tuple[np.ndarray, np.ndarray]  # world grip-site pose when resting in its slot
 
+    @property
+    def handle_in_tool(self) -> np.ndarray:
+        """The handle point in the tool frame while held (the tool frame is the grip site's)."""
+        pos, rot = self.grip_in_body
+        return rot.T @ (np.asarray(self.handle_in_body) - pos)
+
 
 @dataclass(frozen=True)
 class ArmBinding:
@@ -131,30 +155,46 @@ class ArmBinding:
 
 @dataclass(frozen=True)
 class HandoverConfig:
-    """Geometry and timing of the fetch-and-present motion."""
+    """Geometry and timing of the fetch-and-present motion (m, s, m/s)."""
 
     # Home: tool 0.5 m above the pedestal's front, pointing down, elbow up.
     home_q: tuple[float, ...] = (-2.01, -2.25, 1.82, -1.14, -1.571, -2.01)
-    approach_height: float = 0.08  # m above the grip site for approach and lift
-    pre_handover_distance: float = 0.10  # m short of the handover pose, along the handle
-    pre_handover_height: float = 0.04  # m above the handover pose
-    grasp_tolerance: float = 0.01  # m between tool face and grip site to switch the magnet on
-    dwell: float = 0.15  # s, magnet switching (grasp, release, ungrasp)
-    retarget_distance: float = 0.03  # m the hand must move before the presentation follows it
-    # The handle is held this far above the palm (m): the hand closes up onto it, and the magnet
+    approach_height: float = 0.03  # above the grip site for approach and lift (issue 13: 3 cm)
+    pre_handover_distance: float = 0.03  # retreat short of the handover pose, along the handle
+    pre_handover_height: float = 0.01  # retreat above the handover pose
+    # The staging pose: this far short of the handover pose along the handle and above it, so the
+    # instrument waits outside near_hand_distance of the palm.
+    stage_distance: float = 0.06
+    stage_height: float = 0.03
+    grasp_tolerance: float = 0.01  # between tool face and grip site to switch the magnet on
+    dwell: float = 0.05  # magnet switching (grasp, release, ungrasp): an electromagnet's ~50 ms
+    retarget_distance: float = 0.01  # the hand's movement that re-plans the presentation
+    # The handle is held this far above the palm: the hand closes up onto it, and the magnet
     # stays clear of the glove and the forearm.
-    handover_clearance: float = 0.035
+    handover_clearance: float = 0.045
+    # Cartesian speed limit beside a person (issue 13: 0.25 m/s within 10 cm of the hand); legs
+    # are planned to speed_margin of it, leaving room for the servos' tracking error.
+    near_hand_distance: float = 0.10
+    near_hand_speed: float = 0.25
+    speed_margin: float = 0.88
+    brake_margin: float = 0.02  # legs are planned against a zone this much wider
+    speed_check_dt: float = 0.01  # s between the samples a planned leg is checked at
+    blend_s: float = 0.08  # a blended leg hands over this long before it ends (0: always stop)
 
     def __post_init__(self) -> None:
         if len(self.home_q) != 6 or not all(np.isfinite(self.home_q)):
             raise ConfigError(f"HandoverConfig.home_q must be 6 finite angles, got {self.home_q}")
         for name in ("approach_height", "pre_handover_distance", "grasp_tolerance", "dwell",
-                     "retarget_distance"):
+                     "retarget_distance", "stage_distance", "near_hand_distance",
+                     "near_hand_speed", "speed_check_dt"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"HandoverConfig.{name} must be > 0, got {getattr(self, name)}")
-        if self.pre_handover_height < 0 or self.handover_clearance < 0:
-            raise ConfigError("HandoverConfig.pre_handover_height and handover_clearance must be "
-                             ">= 0")
+        for name in ("pre_handover_height", "handover_clearance", "stage_height", "blend_s",
+                     "brake_margin"):
+            if not getattr(self, name) >= 0:
+                raise ConfigError(f"HandoverConfig.{name} must be >= 0, got {getattr(self, name)}")
+        if not 0.0 < self.speed_margin <= 1.0:
+            raise ConfigError(f"HandoverConfig.speed_margin must lie in (0, 1], got {self.speed_margin}")
 
 
 @dataclass
@@ -166,25 +206,101 @@ class PhaseChange:
     item: str | None  # instrument carried or fetched, if any
 
 
-@dataclass
-class _Leg:
-    phase: Phase
-    end: float = 0.0  # dwell end time (s); moves end when their trajectory does
-    extra: dict = field(default_factory=dict)
+class Transition(NamedTuple):
+    """One row of the phase machine: when leg ``source`` ends and ``when`` holds, go to ``target``.
+
+    ``goal`` gives the joint goal of a move (None for a dwell or a hold), ``effect`` runs first
+    (magnet on/off), ``blended`` lets the arm flow into the next leg without stopping.
+    """
+
+    source: Phase
+    when: Callable[["HandoverController"], bool]
+    target: Phase
+    goal: Callable[["HandoverController"], np.ndarray] | None = None
+    effect: Callable[["HandoverController"], None] | None = None
+    blended: bool = False
+
+
+def _always(c: "HandoverController") -> bool:
+    return True
+
+
+def _at_grip(c: "HandoverController") -> bool:
+    tcp = c.data.site_xpos[c.arm.tcp_site]
+    return bool(np.linalg.norm(tcp - c.data.site_xpos[c.job.grip_site]) <= c.config.grasp_tolerance)
+
+
+def _holding_job(c: "HandoverController") -> bool:
+    return c.held is not None and c.held is c.job
+
+
+def _holding_other(c: "HandoverController") -> bool:
+    return c.held is not None
+
+
+def _has_job(c: "HandoverController") -> bool:
+    return c.job is not None
+
+
+def _grasp(c: "HandoverController") -> None:
+    weld_attach(c.model, c.data, c.job.weld)
+    c.held = c.job
+
+
+def _let_go(c: "HandoverController") -> None:
+    weld_detach(c.data, c.held.weld)
+
+
+def _dropped(c: "HandoverController") -> None:
+    c.held = None
+
+
+# The whole phase machine: rows are tried in order for the leg that just ended.
+TRANSITIONS: tuple[Transition, ...] = (
+    Transition(Phase.TO_SLOT, _always, Phase.DESCEND, lambda c: c._solve(*c._grip_now(c.job))),
+    Transition(Phase.DESCEND, _at_grip, Phase.GRASP, effect=_grasp),
+    # not there yet (servo lag, or the instrument moved): aim again
+    Transition(Phase.DESCEND, _always, Phase.DESCEND, lambda c: c._solve(*c._grip_now(c.job))),
+    Transition(Phase.GRASP, _always, Phase.LIFT, lambda c: c._lift_goal),
+    Transition(Phase.LIFT, _holding_job, Phase.TRANSIT, lambda c: c._stage_goal(), blended=True),
+    # a different instrument was asked for meanwhile: put this one back
+    Transition(Phase.LIFT, _holding_other, Phase.RETURN, lambda c: c._return_goal(), blended=True),
+    Transition(Phase.LIFT, _has_job, Phase.TO_SLOT, lambda c: c._above_slot(c.job), blended=True),
+    Transition(Phase.LIFT, _always, Phase.HOME, lambda c: c.home_q, blended=True),
+    Transition(Phase.TRANSIT, lambda c: c.present_wanted, Phase.TO_HANDOVER,
+               lambda c: c._handover_goal(), blended=True),
+    Transition(Phase.TRANSIT, _always, Phase.STAGED),
+    Transition(Phase.TO_HANDOVER, _always, Phase.PRESENT, effect=lambda c: c._mark_presented()),
+    Transition(Phase.PREPARE, _always, Phase.READY),
+    Transition(Phase.RELEASE, _always, Phase.RETREAT, lambda c: c._retreat_goal()),
+    Transition(Phase.RETREAT, _has_job, Phase.TO_SLOT, lambda c: c._above_slot(c.job), blended=True),
+    Transition(Phase.RETREAT, _always, Phase.HOME, lambda c: c.home_q, blended=True),
+    Transition(Phase.HOME, _has_job, Phase.TO_SLOT, lambda c: c._above_slot(c.job)),
+    Transition(Phase.HOME, _always, Phase.IDLE),
+    Transition(Phase.RETURN, _always, Phase.PLACE, lambda c: c._solve(*c.held.slot_grip)),
+    Transition(Phase.PLACE, _always, Phase.UNGRASP, effect=_let_go),
+    Transition(Phase.UNGRASP, _always, Phase.LIFT, lambda c: c._lift_goal, effect=_dropped),
+)
+_ROWS: dict[Phase, tuple[Transition, ...]] = {
+    p: tuple(r for r in TRANSITIONS if r.source == p) for p in Phase}
 
 
 class HandoverController:
-    """The fetch-and-present state machine driving the arm's servos in a room model.
+    """The fetch-stage-present state machine driving the arm's servos in a room model.
 
     Call :meth:`control` before every physics step: it advances the phases and writes the
     servo set-points. ``handover_target`` (set by the caller) is where the handle should go: the
-    surgeon's palm, in world coordinates.
+    surgeon's palm, in world coordinates. With ``hand_site`` (the palm's site in the room
+    model) the controller also keeps the speed limit against the hand itself, and records the
+    peak tool speed near it (``max_speed_near_hand``, m/s).
     """
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, arm: ArmBinding, ik: ArmIK,
-                 trajectory: JointTrajectory, config: HandoverConfig = HandoverConfig()):
+                 trajectory: JointTrajectory, config: HandoverConfig = HandoverConfig(),
+                 hand_site: int | None = None):
         self.model, self.data, self.arm = model, data, arm
         self.ik, self.traj, self.config = ik, trajectory, config
+        self.hand_site = hand_site
         self.home_q = np.asarray(config.home_q, dtype=float)
         self.handover_target = np.zeros(3)
         self.reset(0.0)
@@ -195,57 +311,72 @@ class HandoverController:
         self.data.qpos[self.arm.qpos_adr] = self.home_q
         self.data.qvel[self.arm.dof_adr] = 0.0
         self.traj.hold(t, self.home_q)
-        self.job: Item | None = None  # the instrument to fetch and present
+        self.job: Item | None = None  # the instrument to fetch (and stage or present)
         self.held: Item | None = None  # the instrument on the magnet
-        self.go_home_after = False
-        self._leg = _Leg(Phase.IDLE)
+        self.present_wanted = False  # the job goes on to the hand (else it waits staged)
+        self._phase = Phase.IDLE
+        self._dwell_end = 0.0
+        self._then: np.ndarray | None = None  # the rest of a leg split at the zone near the hand
+        self._then_blend = False
+        self._planned_hand = np.zeros(3)
         self._presented_at: np.ndarray | None = None
         self._lift_goal = self.home_q.copy()
         self.log: list[PhaseChange] = [PhaseChange(t, Phase.IDLE, None)]
         self._at_rest = False
+        self.max_speed_near_hand = 0.0
+        self._last_points: tuple[np.ndarray, np.ndarray] | None = None
+        self._last_t = t
+        self._last_held: Item | None = None
         self._write_ctrl(t)
 
     @property
     def phase(self) -> Phase:
-        return self._leg.phase
+        return self._phase
 
     @property
     def busy(self) -> bool:
-        return self._leg.phase != Phase.IDLE
+        return self._phase != Phase.IDLE
 
     @property
     def presenting(self) -> Item | None:
-        """The instrument held still at the surgeon's hand, if any."""
-        return self.held if self._leg.phase == Phase.PRESENT else None
+        """The instrument held out at the surgeon's hand, if any."""
+        return self.held if self._phase == Phase.PRESENT else None
 
     # ------------------------------------------------------------------ commands
     def fetch(self, t: float, item: Item) -> None:
         """Fetch ``item`` and present it (see the module docstring for commands while busy)."""
-        if item is self.held:
-            self.job = item
-            if self._leg.phase in (Phase.RETURN, Phase.PLACE):  # was being put back: carry on
-                self._move(t, Phase.LIFT, self._lift_goal)
+        if item is self.held or item is self.job:  # already on it: present it (staged: at once)
+            self._resume(t, item)
+            self.present(t)
             return
-        if item is self.job:
+        self.present_wanted = True
+        self._new_job(t, item)
+
+    def stage(self, t: float, item: Item) -> None:
+        """Fetch ``item`` to the staging pose and hold it there until :meth:`present`."""
+        if item is self.held or item is self.job:
+            self._resume(t, item)
             return
-        self.job = item
-        ph = self._leg.phase
-        if self.held is not None:
-            if ph not in (Phase.RETURN, Phase.PLACE, Phase.UNGRASP):
-                self._start_return(t)
-        elif ph in (Phase.IDLE, Phase.HOME, Phase.TO_SLOT, Phase.PREPARE, Phase.READY):
-            self._move(t, Phase.TO_SLOT, self._above_slot(item))
-        elif ph == Phase.DESCEND:
-            self._move(t, Phase.LIFT, self._lift_goal)
-        # release, retreat, ungrasp, lift: the job starts when that leg ends
+        self.present_wanted = False
+        self._new_job(t, item)
+
+    def present(self, t: float) -> bool:
+        """Present the held or fetched instrument; False (nothing changes) if there is none."""
+        if self.job is None:
+            return False
+        self.present_wanted = True
+        if self._phase == Phase.STAGED:
+            self._move(t, Phase.TO_HANDOVER, self._handover_goal())
+        return True
 
     def cancel(self, t: float) -> None:
         """Give up the current job: put a held instrument back, then go home."""
         self.job = None
-        ph = self._leg.phase
+        self.present_wanted = False
+        ph = self._phase
         if self.held is not None:
             if ph not in (Phase.RETURN, Phase.PLACE, Phase.UNGRASP):
-                self._start_return(t)
+                self._move(t, Phase.RETURN, self._return_goal())
         elif ph in (Phase.TO_SLOT, Phase.PREPARE, Phase.READY):
             self._move(t, Phase.HOME, self.home_q)
         elif ph == Phase.DESCEND:
@@ -253,7 +384,7 @@ class HandoverController:
 
     def prepare(self, t: float, near: Item) -> bool:
         """Pre-position above ``near``'s slot if the arm is free; True if it moves (or is there)."""
-        ph = self._leg.phase
+        ph = self._phase
         if self.held is not None or self.job is not None or ph not in (
                 Phase.IDLE, Phase.HOME, Phase.PREPARE, Phase.READY):
             return False
@@ -269,24 +400,52 @@ class HandoverController:
         weld_detach(self.data, item.weld)
         self.held = None
         self.job = None
+        self.present_wanted = False
         self._dwell(t, Phase.RELEASE)
         return item
 
     # ------------------------------------------------------------------ per physics step
     def control(self, t: float) -> None:
         """Advance the phase machine to time ``t`` (s) and write the servo set-points."""
-        leg = self._leg
-        if leg.phase in _DWELLS:
-            if t >= leg.end:
+        if self.hand_site is not None:
+            self._watch_speed(t)
+        ph = self._phase
+        if self.hand_site is not None and not self._at_rest and ph not in _DWELLS and self._hand_moved():
+            # the hand moved since this leg was planned: plan it again against where it is now
+            self._plan_limited(t, self.traj.goal if self._then is None else self._then)
+        if self._then is not None and self.traj.end_time - t <= (self.config.blend_s if self._then_blend else 0.0):
+            self._plan_limited(t, self._then)  # the second part of a split leg
+        if ph in _DWELLS:
+            if t >= self._dwell_end:
                 self._leg_done(t)
-        elif leg.phase == Phase.PRESENT:
+        elif ph == Phase.PRESENT:
             self._follow_hand(t)
-        elif leg.phase not in (Phase.IDLE, Phase.READY) and self.traj.finished(t):
-            self._leg_done(t)
+        elif ph not in _HOLDS and self._then is None:
+            remaining = self.traj.end_time - t
+            if remaining <= 0.0 or (remaining <= self.config.blend_s and self._next_row().blended):
+                self._leg_done(t)
         if not self._at_rest:
             self._write_ctrl(t)
 
     # ------------------------------------------------------------------ internals
+    def _new_job(self, t: float, item: Item) -> None:
+        self.job = item
+        ph = self._phase
+        if self.held is not None:
+            if ph not in (Phase.RETURN, Phase.PLACE, Phase.UNGRASP):
+                self._move(t, Phase.RETURN, self._return_goal())
+        elif ph in (Phase.IDLE, Phase.HOME, Phase.TO_SLOT, Phase.PREPARE, Phase.READY):
+            self._move(t, Phase.TO_SLOT, self._above_slot(item))
+        elif ph == Phase.DESCEND:
+            self._move(t, Phase.LIFT, self._lift_goal)
+        # release, retreat, ungrasp, lift: the job starts when that leg ends
+
+    def _resume(self, t: float, item: Item) -> None:
+        """The job is ``item`` again; an instrument on its way back to its slot turns round."""
+        self.job = item
+        if item is self.held and self._phase in (Phase.RETURN, Phase.PLACE):
+            self._move(t, Phase.LIFT, self._lift_goal)
+
     def _write_ctrl(self, t: float) -> None:
         q, v, _ = self.traj.sample(t)
         self.data.ctrl[self.arm.position_actuators] = q
@@ -294,22 +453,130 @@ class HandoverController:
         # at rest the set-points stay constant: skip re-writing them every physics step
         self._at_rest = self.traj.finished(t)
 
-    def _set_leg(self, t: float, leg: _Leg) -> None:
-        self._leg = leg
+    def _set_phase(self, t: float, phase: Phase) -> None:
+        self._phase = phase
         carried = self.held or self.job
-        self.log.append(PhaseChange(t, leg.phase, carried.name if carried else None))
+        self.log.append(PhaseChange(t, phase, carried.name if carried else None))
 
     def _move(self, t: float, phase: Phase, goal) -> None:
         goal = np.asarray(goal, dtype=float)
         if phase in (Phase.TO_SLOT, Phase.RETURN):
             self._lift_goal = goal  # where to lift back to after descend / place
-        self.traj.retarget(t, goal)
+        self._plan_limited(t, goal)
         self._at_rest = False
-        self._set_leg(t, _Leg(phase))
+        self._set_phase(t, phase)
 
     def _dwell(self, t: float, phase: Phase) -> None:
-        self._set_leg(t, _Leg(phase, end=t + self.config.dwell))
+        self._dwell_end = t + self.config.dwell
+        self._set_phase(t, phase)
 
+    def _next_row(self) -> Transition:
+        return next(r for r in _ROWS[self._phase] if r.when(self))
+
+    def _leg_done(self, t: float) -> None:
+        row = self._next_row()
+        if row.effect is not None:
+            row.effect(self)
+        if row.goal is not None:
+            self._move(t, row.target, row.goal(self))
+        elif row.target in _DWELLS:
+            self._dwell(t, row.target)
+        else:
+            self._set_phase(t, row.target)
+
+    # ------------------------------------------------------------------ the speed limit near the hand
+    def _hands(self) -> np.ndarray:
+        """Where the surgeon's hand is: the palm when its site is known, else the target."""
+        if self.hand_site is None:
+            return self.handover_target[None]
+        return self.data.site_xpos[self.hand_site][None].copy()
+
+    def _hand_moved(self) -> bool:
+        """The palm moved by ``retarget_distance`` since the leg was planned, within reach of it."""
+        palm = self.data.site_xpos[self.hand_site]
+        if np.linalg.norm(palm - self._planned_hand) <= self.config.retarget_distance:
+            return False
+        reach = self.config.near_hand_distance + self.config.brake_margin + 0.3
+        return bool(np.linalg.norm(palm - self.data.site_xpos[self.arm.tcp_site]) < reach)
+
+    def _tool_points(self, q: np.ndarray) -> np.ndarray:
+        """Tool centre point and, while holding, the carried handle, at joint vector ``q``."""
+        pos, rot = self.ik.forward(q)
+        if self.held is None:
+            return pos[None]
+        return np.stack([pos, pos + rot @ self.held.handle_in_tool])
+
+    def _plan_limited(self, t: float, goal: np.ndarray, split: bool = True) -> None:
+        """Plan to ``goal`` keeping the speed limit near the hand.
+
+        A leg that only leaves the zone near the hand (or only enters it) is split at the zone's
+        edge: the part inside is time-scaled, the part outside runs at full speed, the second
+        part following the first without a stop (``_then``). A leg that passes through the zone
+        is time-scaled as a whole.
+        """
+        c = self.config
+        limit = c.near_hand_speed * c.speed_margin
+        hands = self._hands()
+        self._planned_hand = hands[0]
+        slow = 1.0
+        q0, v0, a0 = self.traj.sample(t)
+        self._then = None
+        for _ in range(6):
+            duration = self.traj.plan(t, q0, v0, a0, goal, slow)
+            if duration < 1e-6:  # already there
+                return
+            n = max(2, int(math.ceil(duration / c.speed_check_dt)) + 1)
+            times = np.linspace(t, t + duration, n)
+            states = [self.traj.sample(s) for s in times]
+            points = np.array([self._tool_points(q) for q, _, _ in states])
+            # planned against a zone wider by brake_margin: room to slow down for a hand coming closer
+            near = np.min(np.linalg.norm(points[:, :, None] - hands[None, None], axis=-1),
+                          axis=(1, 2)) <= c.near_hand_distance + c.brake_margin
+            if not near.any():
+                return
+            if split and slow == 1.0 and not near.all():
+                inside = np.flatnonzero(near)
+                first, last = int(inside[0]), int(inside[-1])
+                if first == 0 and near[:last + 1].all():  # leaves the zone: slow part first
+                    self._plan_limited(t, states[last + 1][0], split=False)
+                    self._then, self._then_blend = goal, True
+                    return
+                if last == n - 1 and near[first:].all() and first > 1:
+                    # enters it: the fast part first, to rest at the zone's edge (no blend: the
+                    # slow part must not start at the fast part's speed)
+                    self.traj.plan(t, q0, v0, a0, states[first - 1][0])
+                    self._then, self._then_blend = goal, False
+                    return
+            seg_near = near[1:] | near[:-1]
+            speed = np.max(np.linalg.norm(np.diff(points, axis=0), axis=-1), axis=1) / np.diff(times)
+            peak = float(speed[seg_near].max())
+            if peak <= limit:
+                return
+            # the fastest joint's share of its limit, scaled to bring the tool's peak to the limit
+            used = max(float(np.max(np.abs(v) / self.traj.max_velocity)) for _, v, _ in states)
+            slow = float(np.clip(min(slow, used) * 0.97 * limit / peak, 0.02, 1.0))
+
+    def _watch_speed(self, t: float) -> None:
+        """Record the tool's peak speed (TCP or carried handle) within reach of the palm."""
+        d, held = self.data, self.held
+        tcp = d.site_xpos[self.arm.tcp_site].copy()
+        handle = tcp if held is None else \
+            d.xpos[held.body] + d.xmat[held.body].reshape(3, 3) @ held.handle_in_body
+        last, dt = self._last_points, t - self._last_t
+        # a grasp or a release swaps the second point between the TCP and a handle: no speed there
+        same = self._last_held is held
+        self._last_points, self._last_t, self._last_held = (tcp, handle), t, held
+        if last is None or dt <= 0 or not same:
+            return
+        palm = d.site_xpos[self.hand_site]
+        r2 = self.config.near_hand_distance ** 2
+        a, b = tcp - palm, handle - palm
+        if a @ a > r2 and b @ b > r2:
+            return
+        u, w = tcp - last[0], handle - last[1]
+        self.max_speed_near_hand = max(self.max_speed_near_hand, math.sqrt(max(u @ u, w @ w)) / dt)
+
+    # ------------------------------------------------------------------ goals
     def _solve(self, position, rotation) -> np.ndarray:
         return self.ik.solve(position, rotation, self.traj.goal, fallbacks=(self.home_q,))
 
@@ -319,6 +586,9 @@ class HandoverController:
 
     def _above_slot(self, item: Item) -> np.ndarray:
         return self._above(self._grip_now(item))
+
+    def _return_goal(self) -> np.ndarray:
+        return self._above(self.held.slot_grip)
 
     def _grip_now(self, item: Item) -> tuple[np.ndarray, np.ndarray]:
         return (self.data.site_xpos[item.grip_site].copy(),
@@ -336,71 +606,31 @@ class HandoverController:
         grip_pos, grip_rot = item.grip_in_body
         return body_pos + body_rot @ grip_pos, body_rot @ grip_rot
 
-    def _pre_handover(self, pos: np.ndarray, rot: np.ndarray) -> np.ndarray:
-        """Joint goal short of (and above) the tool pose ``pos, rot`` along the handle."""
+    def _back_off(self, pos: np.ndarray, rot: np.ndarray, distance: float, height: float) -> np.ndarray:
+        """Joint goal ``distance`` short of the tool pose ``pos, rot`` along the handle, ``height`` above."""
         handle_dir = rot[:, 0]  # tool x = instrument handle direction
-        c = self.config
-        back = pos - c.pre_handover_distance * handle_dir + np.array([0, 0, c.pre_handover_height])
-        return self._solve(back, rot)
+        return self._solve(pos - distance * handle_dir + np.array([0.0, 0.0, height]), rot)
 
-    def _start_return(self, t: float) -> None:
-        self._move(t, Phase.RETURN, self._above(self.held.slot_grip))
+    def _stage_goal(self) -> np.ndarray:
+        c = self.config
+        return self._back_off(*self._tcp_for_handover(self.held, self.handover_target),
+                              c.stage_distance, c.stage_height)
+
+    def _handover_goal(self) -> np.ndarray:
+        return self._solve(*self._tcp_for_handover(self.held, self.handover_target))
+
+    def _retreat_goal(self) -> np.ndarray:
+        c = self.config
+        return self._back_off(*self.ik.forward(self.traj.goal), c.stage_distance, c.stage_height)
+
+    def _mark_presented(self) -> None:
+        self._presented_at = self.handover_target.copy()
 
     def _follow_hand(self, t: float) -> None:
+        """Track the palm while presenting: re-plan to it, staying in ``present``."""
         if self._presented_at is None or np.linalg.norm(
                 self.handover_target - self._presented_at) <= self.config.retarget_distance:
             return
-        self._move(t, Phase.TO_HANDOVER, self._solve(*self._tcp_for_handover(
-            self.held, self.handover_target)))
         self._presented_at = self.handover_target.copy()
-
-    def _leg_done(self, t: float) -> None:
-        ph, c = self._leg.phase, self.config
-        if ph == Phase.TO_SLOT:
-            self._move(t, Phase.DESCEND, self._solve(*self._grip_now(self.job)))
-        elif ph == Phase.DESCEND:
-            tcp = self.data.site_xpos[self.arm.tcp_site]
-            if np.linalg.norm(tcp - self.data.site_xpos[self.job.grip_site]) <= c.grasp_tolerance:
-                weld_attach(self.model, self.data, self.job.weld)
-                self.held = self.job
-                self._dwell(t, Phase.GRASP)
-            else:  # not there yet (servo lag or the instrument moved): aim again
-                self._move(t, Phase.DESCEND, self._solve(*self._grip_now(self.job)))
-        elif ph == Phase.GRASP:
-            self._move(t, Phase.LIFT, self._lift_goal)
-        elif ph == Phase.LIFT:
-            if self.held is not None and self.held is self.job:
-                pos, rot = self._tcp_for_handover(self.held, self.handover_target)
-                self._move(t, Phase.TRANSIT, self._pre_handover(pos, rot))
-            elif self.held is not None:  # a different instrument was asked for meanwhile
-                self._start_return(t)
-            elif self.job is not None:
-                self._move(t, Phase.TO_SLOT, self._above_slot(self.job))
-            else:
-                self._move(t, Phase.HOME, self.home_q)
-        elif ph == Phase.TRANSIT:
-            self._presented_at = self.handover_target.copy()
-            self._move(t, Phase.TO_HANDOVER, self._solve(*self._tcp_for_handover(
-                self.held, self._presented_at)))
-        elif ph == Phase.TO_HANDOVER:
-            self._set_leg(t, _Leg(Phase.PRESENT))
-        elif ph == Phase.PREPARE:
-            self._set_leg(t, _Leg(Phase.READY))
-        elif ph == Phase.RELEASE:
-            pos, rot = self.ik.forward(self.traj.goal)
-            self._move(t, Phase.RETREAT, self._pre_handover(pos, rot))
-        elif ph in (Phase.RETREAT, Phase.HOME):
-            if self.job is not None:
-                self._move(t, Phase.TO_SLOT, self._above_slot(self.job))
-            elif ph == Phase.RETREAT:
-                self._move(t, Phase.HOME, self.home_q)
-            else:
-                self._set_leg(t, _Leg(Phase.IDLE))
-        elif ph == Phase.RETURN:
-            self._move(t, Phase.PLACE, self._solve(*self.held.slot_grip))
-        elif ph == Phase.PLACE:
-            weld_detach(self.data, self.held.weld)
-            self._dwell(t, Phase.UNGRASP)
-        elif ph == Phase.UNGRASP:
-            self.held = None
-            self._move(t, Phase.LIFT, self._lift_goal)
+        self._plan_limited(t, self._handover_goal())
+        self._at_rest = False

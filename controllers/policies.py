@@ -1,28 +1,33 @@
-"""Decision policies: when to fetch, and what (issue: policies, section 2).
+"""Decision policies: when to fetch, what, and when to hand it over (issue 13, items 1(b) and 4).
 
 Every policy drives ``ornurse/ScrubNurse-v0`` through ``env.step`` with ``act(obs, info)``.
-Only :class:`OraclePolicy` reads ``info["oracle"]`` (the ground truth, for the lower bound);
-the others see the observation alone: the cue window, the speech recogniser (``obs["heard"]``),
-the instruments handed so far and the arm's state.
+Only :class:`OraclePolicy` reads ``info["oracle"]`` (the ground truth, for the lower bound); the
+others see the observation (the cue window, the recognised names ``obs["heard"]``, the open hand
+held out ``obs["hand_out"]``, the instruments handed so far, the arm's state) and the
+surgeon's refusals (``info["wrong_deliveries"]``: a refusal is seen and heard).
 
-- :class:`ReactivePolicy`: today's voice-driven robotic nurse. It fetches once the request is
-  complete and its spoken name is recognised, ``recognition_latency_s`` (0.5 s) after the
-  surgeon finished saying it.
-- :class:`ProactivePolicy`: the streaming TTSNet says *when*, the next-instrument HMM says
-  *what*. At ``prepare_threshold`` it pre-positions above the tray; at ``threshold`` it fetches
-  the HMM's choice. When the recognised name arrives and disagrees, it retargets; a commitment
-  that sees no request heard within ``cancel_after_s`` while p(give) has fallen back below
-  ``prepare_threshold`` is a false alarm: cancelled and counted as a false start.
-  With ``what=None`` it is the "when only" policy (TTSNet timing, pre-positioning only, the
-  instrument from the spoken name); with ``turn=None`` the "what only" policy (reactive timing:
-  it starts with the HMM's choice the moment the surgeon stops speaking instead of after the
-  recognition latency, and retargets when the recognised name disagrees).
-  Degraded input: a NaN is a dropout, filled by the preprocessing's last value; when every cue
-  channel has been silent for ``sensor_timeout_s`` (a sensor stopped), p(give) is no longer
-  trusted and the policy acts on the spoken name only (reactive), until the cues return. An
-  instrument kind with none left on the tray is never guessed: the next most likely kind is.
-- :class:`OraclePolicy`: knows the request times and instruments and leaves ``lead_s`` before
-  each request starts, so it presents by the time the surgeon asks: the lower bound on waiting.
+Names come from the environment's recogniser, already delayed by its latency and only when the
+surgeon said one; every policy asks "which one?" (:class:`Asker`) when the surgeon holds a hand
+out and no name has come, so a silent request is resolved the same way for all of them.
+
+- :class:`ReactivePolicy`: the voice-driven nurse: fetches the recognised name. It waits hovering
+  above the tray (``reactive``, the strong baseline) or at home (``reactive-home``).
+- :class:`ProactivePolicy` (issue 13, item 4): right after each handover it stages the
+  next-instrument model's top-1 guess g at the staging pose; it presents g at once when
+  p(g) >= ``present_now``, when the streaming TTSNet signals the request (p(give) >=
+  ``threshold`` for ``confirm_frames``) and p(g) >= ``present_when``, or when the recognised
+  name is g. A recognised name other than g, or a refusal, swaps: the named kind, else the next
+  guess. When TTSNet signals a request and g is too uncertain to present, it asks "which one?"
+  at once rather than waiting for the hand. Ablations: ``stage-only`` (no TTSNet),
+  ``what-only`` (stages, presents only on the name), ``when-only`` (no next-instrument model:
+  hovers above the tray, asks when TTSNet signals).
+- :class:`ProactiveV0Policy` (``proactive-v0``): the earlier design, fetching on p(give) alone.
+- :class:`OraclePolicy`: knows the next request: stages it right after each handover and
+  presents ``lead_s`` before the request starts (the lower bound on waiting).
+
+Degraded input: a NaN is a dropout (filled by the preprocessing); when every cue channel has
+been silent for ``sensor_timeout_s``, p(give) is not trusted (the policy acts as if it never
+fires) until the cues return. An instrument kind with none left on the tray is never guessed.
 """
 
 from __future__ import annotations
@@ -32,8 +37,12 @@ from typing import Protocol, Sequence
 
 import numpy as np
 
-from controllers.actions import CANCEL, NOOP, PREPARE, fetch
+from controllers.actions import ASK, CANCEL, NOOP, PREPARE, PRESENT, fetch, stage
+from controllers.handover import PHASE_NAMES
 from ttsnet.errors import ConfigError, InputError
+
+_PHASE = {name: i for i, name in enumerate(PHASE_NAMES)}
+_FREE = (_PHASE["idle"], _PHASE["home"])
 
 
 class Policy(Protocol):
@@ -44,215 +53,392 @@ class Policy(Protocol):
     def act(self, obs: dict, info: dict) -> int: ...
 
 
-class _Speech:
-    """Turns the recogniser's ``heard`` counter into recognised names after a latency.
+def _frames(seconds: float, rate_hz: float) -> int:
+    return int(round(seconds * rate_hz))
 
-    Names of requests already served (``served`` of them so far) are stale and dropped: the
-    surgeon may finish saying a name after a proactive robot already handed the instrument over.
+
+@dataclass(frozen=True)
+class AskConfig:
+    """When a policy asks "which one?" (s on the cue clock)."""
+
+    hand_out_s: float = 0.5  # the open hand held out this long with no name: ask
+    again_s: float = 3.0  # no answer this long after a question: ask again
+    rate_hz: float = 20.0
+
+    def __post_init__(self):
+        if not self.hand_out_s >= 0 or not self.again_s > 0 or not self.rate_hz > 0:
+            raise ConfigError(f"AskConfig: hand_out_s >= 0, again_s > 0 and rate_hz > 0 are "
+                              f"required, got {self.hand_out_s}, {self.again_s}, {self.rate_hz}")
+
+
+class Asker:
+    """Names heard for the request being served, and when to ask "which one?".
+
+    ``update`` once per frame returns the kind id (1-based) newly recognised this frame, or 0.
     """
 
-    def __init__(self, latency_frames: int):
-        self.latency = latency_frames
+    def __init__(self, config: AskConfig = AskConfig()):
+        self.config = config
+        self._hand_frames = _frames(config.hand_out_s, config.rate_hz)
+        self._again = _frames(config.again_s, config.rate_hz)
         self.reset()
 
     def reset(self) -> None:
         self.count = 0
+        self.name = 0  # kind id named for the current request (0: none yet)
         self.frame = 0
-        self.pending: list[tuple[int, int, int]] = []  # (kind id, request number, frame due)
+        self._hand = 0
+        self._asked_at: int | None = None
 
-    def update(self, heard: np.ndarray, served: int) -> tuple[int, int]:
-        """(kind id whose speech just ended, kind id recognised now), 0 where none."""
+    def new_request(self) -> None:
+        """The last request was served: what was said about it is over."""
+        self.name, self._hand, self._asked_at = 0, 0, None
+
+    def update(self, obs: dict) -> int:
         self.frame += 1
-        ended = 0
-        kind, count = int(heard[0]), int(heard[1])
+        kind, count = int(obs["heard"][0]), int(obs["heard"][1])
+        self._hand = self._hand + 1 if int(obs.get("hand_out", 0)) else 0
         if count > self.count:
             self.count = count
-            if count > served:
-                ended = kind
-                self.pending.append((kind, count, self.frame + self.latency))
-        self.pending = [p for p in self.pending if p[1] > served]
-        recognised = 0
-        while self.pending and self.pending[0][2] <= self.frame:
-            recognised = self.pending.pop(0)[0]
-        return ended, recognised
+            self.name = kind
+            return kind
+        return 0
+
+    def should_ask(self, now: bool = False) -> bool:
+        """Ask now? (``now``: another cue says a request is on, the hand need not be out.)"""
+        if self.name:
+            return False
+        if self._asked_at is not None and self.frame - self._asked_at < self._again:
+            return False
+        if now or self._hand >= max(self._hand_frames, 1):
+            self._asked_at = self.frame
+            return True
+        return False
 
 
-def pursue(obs: dict, kind: int) -> int:
+def pursue(obs: dict, kind: int, n_kinds: int, staged: bool = False) -> int:
     """The action that keeps the arm on instrument kind id ``kind`` (1-based; 0 = none).
 
-    Re-issued every frame rather than once, because a fetch is ignored while the tray has none
-    of that kind (the last one may still be in the surgeon's hand) and must then be asked again.
+    ``staged``: bring it to the staging pose only. Re-issued every frame rather than once,
+    because a fetch is ignored while the tray has none of that kind (the last one may still be in
+    the surgeon's hand) and must then be asked again.
     """
     if not kind or obs["target"] == kind or obs["held"] == kind or obs["tray"][kind - 1] == 0:
         return NOOP
-    return fetch(kind - 1)
+    return stage(kind - 1, n_kinds) if staged else fetch(kind - 1)
 
 
-def _check_rate(rate_hz: float, latency_s: float) -> int:
-    if not rate_hz > 0:
-        raise InputError(f"rate_hz must be > 0, got {rate_hz!r}")
-    if not latency_s >= 0:
-        raise InputError(f"recognition_latency_s must be >= 0, got {latency_s!r}")
-    return int(round(latency_s * rate_hz))
+_NOT_YET = tuple(_PHASE[n] for n in ("to_handover", "present", "release", "retreat"))
+
+
+def drive(obs: dict, kind: int, n_kinds: int, present: bool) -> int:
+    """:func:`pursue` kind id ``kind``, staged or presented; an arm already on it that should
+    present gets ``PRESENT`` (re-issued until it is on its way to the hand)."""
+    action = pursue(obs, kind, n_kinds, staged=not present)
+    if action == NOOP and present and kind and kind in (obs["target"], obs["held"]) \
+            and obs["phase"] not in _NOT_YET:
+        return PRESENT
+    return action
+
+
+def _check_models(policy, instruments: Sequence[str], n_channels: int | None) -> None:
+    what, turn = getattr(policy, "what", None), getattr(policy, "turn", None)
+    if what is not None and list(what.instruments) != list(instruments):
+        raise InputError(f"next-instrument model knows {list(what.instruments)}, the tray holds "
+                         f"{list(instruments)}")
+    if turn is not None and n_channels is not None and n_channels != turn.n_channels:
+        raise InputError(f"the turn-taking model reads {turn.n_channels} cue channels, the "
+                         f"environment gives {n_channels}: another channel layout")
+
+
+class _Cues:
+    """Feeds the turn-taking model (``observe``/``probability``, :class:`controllers.turn.LazyTurn`)
+    and tells whether its p(give) can be trusted (the sensors are not all silent)."""
+
+    def __init__(self, turn, timeout_frames: int):
+        self.turn, self.timeout = turn, timeout_frames
+        self.silent = 0
+
+    def reset(self) -> None:
+        self.turn.reset()
+        self.silent = 0
+
+    def observe(self, obs: dict) -> None:
+        missing = np.asarray(obs["dropout"][-1], bool)
+        self.silent = self.silent + 1 if missing.all() else 0
+        self.turn.observe(np.where(missing, np.nan, obs["cues"][-1]))
+
+    @property
+    def degraded(self) -> bool:
+        return self.silent >= self.timeout
+
+    def p_give(self) -> float:
+        return 0.0 if self.degraded else self.turn.probability()
 
 
 class ReactivePolicy:
-    """Fetch the recognised instrument once the request is complete (voice-driven nurse)."""
+    """Fetch the recognised instrument (voice-driven nurse); wait above the tray or at home."""
 
-    name = "reactive"
-
-    def __init__(self, recognition_latency_s: float = 0.5, rate_hz: float = 20.0):
-        self.recognition_latency_s = recognition_latency_s
-        self._speech = _Speech(_check_rate(rate_hz, recognition_latency_s))
+    def __init__(self, wait_above_tray: bool = True, ask: AskConfig = AskConfig()):
+        self.wait_above_tray = wait_above_tray
+        self.name = "reactive" if wait_above_tray else "reactive-home"
+        self._asker = Asker(ask)
 
     def reset(self, instruments: Sequence[str], n_channels: int | None = None) -> None:
         self.instruments = list(instruments)
-        self._speech.reset()
+        self._asker.reset()
         self.false_starts = 0
-        self._want, self._delivered = 0, 0
+        self._delivered = 0
 
     def act(self, obs: dict, info: dict) -> int:
         delivered = int(np.sum(obs["delivered"]))
         if delivered > self._delivered:
-            self._delivered, self._want = delivered, 0
-        _, recognised = self._speech.update(obs["heard"], delivered)
-        self._want = recognised or self._want
-        return pursue(obs, self._want)
+            self._delivered = delivered
+            self._asker.new_request()
+        self._asker.update(obs)
+        if self._asker.name:
+            return pursue(obs, self._asker.name, len(self.instruments))
+        if self._asker.should_ask():
+            return ASK
+        if self.wait_above_tray and obs["phase"] in _FREE and not obs["held"] and not obs["target"]:
+            return PREPARE
+        return NOOP
 
 
 @dataclass(frozen=True)
 class ProactiveConfig:
-    """Thresholds and timings of the proactive policy (p(give) in [0, 1], times in s)."""
+    """Thresholds of the redesigned proactive policy (probabilities in [0, 1], times in s).
 
-    threshold: float = 0.6  # p(give) that starts a fetch
-    prepare_threshold: float = 0.4  # p(give) that pre-positions above the tray
-    confirm_frames: int = 2  # consecutive frames at or above a threshold before acting
-    cancel_after_s: float = 6.0  # a commitment older than this with no request heard is cancelled
-    recognition_latency_s: float = 0.5  # the speech recogniser's latency
-    sensor_timeout_s: float = 1.0  # all cues missing this long: fall back to the spoken name
+    ``present_now`` and ``present_when`` are chosen per fold on the training subjects
+    (``ornurse.experiments.efficiency.tune_thresholds``); the defaults here are for the demo.
+    """
+
+    present_now: float = 0.9  # p(next) that presents the staged guess at once
+    present_when: float = 0.6  # p(next) that presents it when TTSNet signals the request
+    threshold: float = 0.6  # p(give) that signals a request
+    confirm_frames: int = 2  # consecutive frames at or above the threshold
+    sensor_timeout_s: float = 1.0  # all cues missing this long: p(give) is not trusted
     rate_hz: float = 20.0
 
     def __post_init__(self):
-        if not 0.0 <= self.prepare_threshold <= self.threshold <= 1.0:
-            raise ConfigError("ProactiveConfig: 0 <= prepare_threshold <= threshold <= 1 is required, "
-                             f"got {self.prepare_threshold} and {self.threshold}")
+        for name in ("present_now", "present_when", "threshold"):
+            if not 0.0 <= getattr(self, name) <= 1.0 and getattr(self, name) != float("inf"):
+                raise ConfigError(f"ProactiveConfig.{name} must lie in [0, 1] (or inf: never), "
+                                  f"got {getattr(self, name)!r}")
         if not isinstance(self.confirm_frames, int) or self.confirm_frames < 1:
             raise ConfigError(f"ProactiveConfig.confirm_frames must be a positive integer, got {self.confirm_frames!r}")
-        for name in ("cancel_after_s", "sensor_timeout_s"):
-            if not getattr(self, name) > 0:
-                raise ConfigError(f"ProactiveConfig.{name} must be > 0, got {getattr(self, name)!r}")
-        _check_rate(self.rate_hz, self.recognition_latency_s)
+        if not self.sensor_timeout_s > 0 or not self.rate_hz > 0:
+            raise ConfigError("ProactiveConfig: sensor_timeout_s > 0 and rate_hz > 0 are required")
 
 
 class ProactivePolicy:
-    """TTSNet timing and HMM choice (either may be None for the ablations; see the module)."""
+    """Stage the likely next instrument, present it early when sure enough (see the module).
+
+    ``turn``: a :class:`controllers.turn.LazyTurn` (or None: no TTSNet); ``what``: the
+    next-instrument model (``instruments``, ``probability_vector(handed_so_far)``) or None (no
+    staging: hover above the tray, as ``when-only``).
+    """
 
     def __init__(self, turn=None, what=None, config: ProactiveConfig = ProactiveConfig(),
-                 name: str | None = None):
+                 name: str = "proactive", ask: AskConfig = AskConfig()):
         if turn is None and what is None:
-            raise InputError("ProactivePolicy needs a turn predictor, a next-instrument model or both; "
-                             "with neither it is ReactivePolicy")
-        self.turn, self.what, self.config = turn, what, config
-        self.name = name or ("proactive" if turn is not None and what is not None
-                             else "when-only" if turn is not None else "what-only")
-        self._speech = _Speech(_check_rate(config.rate_hz, config.recognition_latency_s))
-        self._cancel_frames = int(round(config.cancel_after_s * config.rate_hz))
-        self._timeout_frames = int(round(config.sensor_timeout_s * config.rate_hz))
+            raise InputError("ProactivePolicy needs a turn predictor, a next-instrument model or "
+                             "both; with neither it is ReactivePolicy")
+        self.turn, self.what, self.config, self.name = turn, what, config, name
+        self._cues = None if turn is None else _Cues(turn, _frames(config.sensor_timeout_s, config.rate_hz))
+        self._asker = Asker(ask)
         self.p_give = 0.0
 
     def reset(self, instruments: Sequence[str], n_channels: int | None = None) -> None:
         """Start an episode; a model that does not fit the tray or the cue layout is an error
         now rather than mid-episode."""
         self.instruments = list(instruments)
-        if self.what is not None and list(self.what.instruments) != self.instruments:
-            raise InputError(f"next-instrument model knows {list(self.what.instruments)}, the tray "
-                             f"holds {self.instruments}")
-        if self.turn is not None and n_channels is not None and n_channels != self.turn.n_channels:
-            raise InputError(f"the turn-taking model reads {self.turn.n_channels} cue channels, the "
-                             f"environment gives {n_channels}: another channel layout")
-        if self.turn is not None:
-            self.turn.reset()
-        self._speech.reset()
+        _check_models(self, instruments, n_channels)
+        if self._cues is not None:
+            self._cues.reset()
+        self._asker.reset()
+        self.false_starts = 0
+        self.p_give = 0.0
+        self.predicted = ""
+        self.degraded = False
         self._delivered = 0
-        self._target = 0  # kind id committed to (0 none)
-        self._committed_at = None  # frame of a p(give)-triggered commitment not yet confirmed
-        self._prepared = False
+        self._refusals = 0
+        self._new_request()
+
+    def _new_request(self) -> None:
+        self._asker.new_request()
+        self._target = 0  # kind id the arm is on for this request
+        self._p = 0.0  # the model's probability of it
+        self._presented = False
+        self._excluded: set[int] = set()  # kinds refused for this request
+        self._above = 0
+        self._asked_early = False
+
+    def _guess(self, obs: dict) -> tuple[int, float]:
+        """Most likely next kind id (1-based) on the tray and not refused, and its probability
+        among those (renormalised)."""
+        history = [self.instruments[k - 1] for k in np.asarray(obs["last_delivered"]).tolist() if k > 0]
+        p = np.asarray(self.what.probability_vector(history), dtype=float)
+        allowed = np.asarray(obs["tray"]) > 0
+        allowed[[k - 1 for k in self._excluded]] = False
+        if not allowed.any():
+            return 0, 0.0
+        p = np.where(allowed, p, 0.0)
+        kind = int(np.argmax(p))
+        self.predicted = self.instruments[kind]
+        return kind + 1, float(p[kind] / p.sum()) if p.sum() > 0 else 0.0
+
+    def act(self, obs: dict, info: dict) -> int:
+        c, k = self.config, len(self.instruments)
+        delivered = int(np.sum(obs["delivered"]))
+        if delivered > self._delivered:  # a request was served: start afresh for the next one
+            self._delivered = delivered
+            self._new_request()
+        self._asker.update(obs)
+        refusals = int(info.get("wrong_deliveries", 0))
+        refused = refusals > self._refusals
+        self._refusals = refusals
+        if self._cues is not None:
+            self._cues.observe(obs)
+            self.degraded = self._cues.degraded
+
+        if self._asker.name:  # the spoken (or answered) name settles it
+            self._target, self._presented = self._asker.name, True
+            return drive(obs, self._target, k, True)
+        if refused and self._target:  # wrong guess: the next one
+            self._excluded.add(self._target)
+            self._target, self._presented = 0, False
+        if self.what is not None and not self._target:
+            self._target, self._p = self._guess(obs)
+
+        signal = False
+        if self._cues is not None and not self._presented and not self._asked_early:
+            undecided = self.what is None or self._p < c.present_now
+            if undecided:  # classify only when the answer can change what the arm does
+                self.p_give = self._cues.p_give()
+                self._above = self._above + 1 if self.p_give >= c.threshold else 0
+                signal = self._above >= c.confirm_frames
+        if self._target and not self._presented and (
+                self._p >= c.present_now or (signal and self._p >= c.present_when)):
+            self._presented = True
+        if signal and not self._presented and not self._asked_early and self._asker.should_ask(now=True):
+            self._asked_early = True
+            return ASK
+        if self._asker.should_ask():
+            return ASK
+        if not self._target:  # nothing to stage: wait above the tray
+            if obs["phase"] in _FREE and not obs["held"]:
+                return PREPARE
+            return NOOP
+        return drive(obs, self._target, k, self._presented)
+
+
+@dataclass(frozen=True)
+class ProactiveV0Config:
+    """The earlier proactive policy's thresholds (p(give) in [0, 1], times in s)."""
+
+    threshold: float = 0.6  # p(give) that starts a fetch
+    prepare_threshold: float = 0.4  # p(give) that pre-positions above the tray
+    confirm_frames: int = 2  # consecutive frames at or above a threshold before acting
+    cancel_after_s: float = 6.0  # a commitment older than this with no name heard is cancelled
+    sensor_timeout_s: float = 1.0  # all cues missing this long: fall back to the spoken name
+    rate_hz: float = 20.0
+
+    def __post_init__(self):
+        if not 0.0 <= self.prepare_threshold <= self.threshold <= 1.0:
+            raise ConfigError("ProactiveV0Config: 0 <= prepare_threshold <= threshold <= 1 is required, "
+                              f"got {self.prepare_threshold} and {self.threshold}")
+        if not isinstance(self.confirm_frames, int) or self.confirm_frames < 1:
+            raise ConfigError(f"ProactiveV0Config.confirm_frames must be a positive integer, got {self.confirm_frames!r}")
+        for name in ("cancel_after_s", "sensor_timeout_s", "rate_hz"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"ProactiveV0Config.{name} must be > 0, got {getattr(self, name)!r}")
+
+
+class ProactiveV0Policy:
+    """``proactive-v0``: fetch the model's guess once p(give) crosses ``threshold``.
+
+    Pre-positions above the tray at ``prepare_threshold``; a recognised name that disagrees
+    retargets; a commitment with no name within ``cancel_after_s`` while p(give) has fallen
+    back below ``prepare_threshold`` is a false alarm: cancelled, counted as a false start.
+    """
+
+    name = "proactive-v0"
+
+    def __init__(self, turn, what, config: ProactiveV0Config = ProactiveV0Config(),
+                 ask: AskConfig = AskConfig()):
+        self.turn, self.what, self.config = turn, what, config
+        self._cues = _Cues(turn, _frames(config.sensor_timeout_s, config.rate_hz))
+        self._asker = Asker(ask)
+        self._cancel_frames = _frames(config.cancel_after_s, config.rate_hz)
+        self.p_give = 0.0
+
+    def reset(self, instruments: Sequence[str], n_channels: int | None = None) -> None:
+        self.instruments = list(instruments)
+        _check_models(self, instruments, n_channels)
+        self._cues.reset()
+        self._asker.reset()
+        self._delivered = 0
+        self._target, self._committed_at, self._prepared = 0, None, False
         self._above = {"fetch": 0, "prepare": 0}
         self.p_give = 0.0
         self.false_starts = 0
         self.predicted = ""
-        self._silent = 0  # consecutive frames with every cue channel missing
         self.degraded = False
 
-    def _history(self, obs: dict) -> list[str]:
-        return [self.instruments[k - 1] for k in np.asarray(obs["last_delivered"]).tolist() if k > 0]
-
     def _guess(self, obs: dict) -> int:
-        p = self.what.probability_vector(self._history(obs))
+        history = [self.instruments[k - 1] for k in np.asarray(obs["last_delivered"]).tolist() if k > 0]
+        p = self.what.probability_vector(history)
         p = np.where(np.asarray(obs["tray"]) > 0, p, -1.0)  # never a kind the tray has run out of
         kind = int(np.argmax(p))
         self.predicted = self.instruments[kind]
         return kind + 1
 
-    def _commit(self, obs: dict, kind: int) -> int:
-        self._target = kind
-        return pursue(obs, kind)
-
     def act(self, obs: dict, info: dict) -> int:
-        c = self.config
+        c, k = self.config, len(self.instruments)
         delivered = int(np.sum(obs["delivered"]))
-        ended, recognised = self._speech.update(obs["heard"], delivered)
-        if delivered > self._delivered:  # a request was served: start afresh for the next one
+        if delivered > self._delivered:
             self._delivered = delivered
+            self._asker.new_request()
             self._target, self._committed_at, self._prepared = 0, None, False
-        if self.turn is not None:
-            missing = np.asarray(obs["dropout"][-1], bool)
-            self._silent = self._silent + 1 if missing.all() else 0
-            self.degraded = self._silent >= self._timeout_frames
-            self.p_give = self.turn.step(np.where(missing, np.nan, obs["cues"][-1]))
-            trusted = 0.0 if self.degraded else self.p_give
-            for key, level in (("fetch", c.threshold), ("prepare", c.prepare_threshold)):
-                self._above[key] = self._above[key] + 1 if trusted >= level else 0
+        named = self._asker.update(obs)
+        self._cues.observe(obs)
+        self.degraded = self._cues.degraded
+        self.p_give = self._cues.p_give()
+        for key, level in (("fetch", c.threshold), ("prepare", c.prepare_threshold)):
+            self._above[key] = self._above[key] + 1 if self.p_give >= level else 0
 
-        if recognised and recognised != self._target:  # the spoken name settles it
-            self._committed_at = None
-            return self._commit(obs, recognised)
-        if recognised:
-            self._committed_at = None  # confirmed
-        if self.turn is None:
-            if ended and not self._target:  # what only: go the moment the surgeon stops speaking
-                return self._commit(obs, self._guess(obs))
-            return pursue(obs, self._target)
-
-        if self._committed_at is not None and self._speech.frame - self._committed_at > self._cancel_frames \
-                and self._above["prepare"] == 0 and not self._speech.pending:
+        if named:
+            self._committed_at = None  # the name settles it (and confirms a commitment)
+            self._target = named
+            return pursue(obs, named, k)
+        if self._asker.should_ask():
+            return ASK
+        if self._committed_at is not None and self._asker.frame - self._committed_at > self._cancel_frames \
+                and self._above["prepare"] == 0:
             self.false_starts += 1
             self._target, self._committed_at, self._prepared = 0, None, False
             return CANCEL
         if not self._target and self._above["fetch"] >= c.confirm_frames:
-            self._committed_at = self._speech.frame
-            if self.what is not None:
-                return self._commit(obs, self._guess(obs))
-            if not self._prepared:
-                self._prepared = True
-                return PREPARE
+            self._committed_at = self._asker.frame
+            self._target = self._guess(obs)
+            return pursue(obs, self._target, k)
         if not self._target and not self._prepared and self._above["prepare"] >= c.confirm_frames:
             self._prepared = True
             return PREPARE
-        return pursue(obs, self._target)
+        return pursue(obs, self._target, k)
 
 
 class OraclePolicy:
-    """Leaves ``lead_s`` before each request starts with the requested instrument (lower bound).
-
-    Reads ``info["oracle"]`` (ground truth); for benchmarks only."""
+    """Stages the true next instrument after each handover, presents ``lead_s`` before the
+    request starts (lower bound). Reads ``info["oracle"]`` (ground truth); for benchmarks only."""
 
     name = "oracle"
 
-    def __init__(self, lead_s: float = 5.0, rate_hz: float = 20.0):
+    def __init__(self, lead_s: float = 1.0, rate_hz: float = 20.0):
         if not lead_s >= 0 or not rate_hz > 0:
             raise InputError(f"OraclePolicy: lead_s >= 0 and rate_hz > 0 are required, got {lead_s}, {rate_hz}")
-        self.lead_frames = int(round(lead_s * rate_hz))
+        self.lead_frames = _frames(lead_s, rate_hz)
 
     def reset(self, instruments: Sequence[str], n_channels: int | None = None) -> None:
         self.instruments = list(instruments)
@@ -260,6 +446,7 @@ class OraclePolicy:
 
     def act(self, obs: dict, info: dict) -> int:
         oracle = info["oracle"]
-        if oracle["requested"] and oracle["frames_to_next_request"] <= self.lead_frames:
-            return pursue(obs, self.instruments.index(oracle["requested"]) + 1)
-        return NOOP
+        if not oracle["requested"]:
+            return NOOP
+        kind = self.instruments.index(oracle["requested"]) + 1
+        return drive(obs, kind, len(self.instruments), oracle["frames_to_next_request"] <= self.lead_frames)

@@ -7,6 +7,11 @@ stays close to the straight joint-space segment). A new goal during a move (the 
 its mind) re-plans from the state the current trajectory has at that instant, so position,
 velocity and acceleration stay continuous.
 
+Speed near a person is limited in Cartesian space by the caller (``controllers.handover``),
+which re-plans a leg with ``plan(..., slow=k)``: the joint speed limits times k, acceleration and
+jerk limits unchanged (so a leg that starts moving is braked as hard as before, never sent on a
+long slow excursion), and the tool speed of the synchronised move drops about k-fold.
+
 Units: radians, seconds.
 """
 
@@ -64,17 +69,27 @@ UR5E_LIMITS = ArmLimits(
 
 @dataclass(frozen=True)
 class MotionScale:
-    """Fractions of the arm's limits that motions are planned with (a cobot near people)."""
+    """Fractions of the arm's limits that free-space motions are planned with.
 
-    velocity: float = 0.5  # 90 deg/s
-    acceleration: float = 0.6  # 3 rad/s^2
-    jerk: float = 0.6  # 30 rad/s^3
+    The default is the UR5e's full limits (issue 13, item 2): speed near the surgeon is limited in
+    Cartesian space (``HandoverConfig.near_hand_speed``), not by a slower arm everywhere.
+    ``CAUTIOUS_SCALE`` is the earlier, uniformly slower motion.
+    """
+
+    velocity: float = 1.0  # 180 deg/s
+    # 4.5 rad/s^2: the servos track a planned acceleration with ~5 % overshoot, kept under 5
+    acceleration: float = 0.9
+    jerk: float = 1.0  # 50 rad/s^3
 
     def __post_init__(self) -> None:
         for name in ("velocity", "acceleration", "jerk"):
             v = getattr(self, name)
             if not 0.0 < v <= 1.0:
                 raise ConfigError(f"MotionScale.{name} must lie in (0, 1], got {v}")
+
+
+# The motion before issue 13: half speed, 60 % acceleration and jerk, everywhere.
+CAUTIOUS_SCALE = MotionScale(velocity=0.5, acceleration=0.6, jerk=0.6)
 
 
 class JointTrajectory:
@@ -86,9 +101,9 @@ class JointTrajectory:
         n = limits.n_joints
         self._otg = Ruckig(n)
         self._input = InputParameter(n)
-        self._input.max_velocity = [v * scale.velocity for v in limits.velocity]
-        self._input.max_acceleration = [a * scale.acceleration for a in limits.acceleration]
-        self._input.max_jerk = [j * scale.jerk for j in limits.jerk]
+        self._vmax = np.array([v * scale.velocity for v in limits.velocity])
+        self._amax = np.array([a * scale.acceleration for a in limits.acceleration])
+        self._jmax = np.array([j * scale.jerk for j in limits.jerk])
         self._traj = Trajectory(n)
         self._low = np.asarray(limits.position_low)
         self._high = np.asarray(limits.position_high)
@@ -103,6 +118,11 @@ class JointTrajectory:
         return self._goal.copy()
 
     @property
+    def max_velocity(self) -> np.ndarray:
+        """The joint speed limits motions are planned with (rad/s, before any ``slow``)."""
+        return self._vmax.copy()
+
+    @property
     def end_time(self) -> float:
         return self._t0 + self._duration
 
@@ -113,11 +133,19 @@ class JointTrajectory:
         self._duration = 0.0
         self._moving = False
 
-    def plan(self, t: float, q, v, a, goal) -> float:
-        """Move from state (q, v, a) at time ``t`` to ``goal`` at rest; returns the duration (s)."""
+    def plan(self, t: float, q, v, a, goal, slow: float = 1.0) -> float:
+        """Move from state (q, v, a) at time ``t`` to ``goal`` at rest; returns the duration (s).
+
+        ``slow`` in (0, 1] scales the joint speed limits; a state faster than that is braked first.
+        """
         goal = self._check_q(goal, "goal")
+        if not 0.0 < slow <= 1.0:
+            raise InputError(f"JointTrajectory.plan: slow must lie in (0, 1], got {slow!r}")
         q = np.asarray(q, dtype=float)
         inp = self._input
+        inp.max_velocity = (self._vmax * slow).tolist()
+        inp.max_acceleration = self._amax.tolist()
+        inp.max_jerk = self._jmax.tolist()
         inp.current_position = q.tolist()
         inp.current_velocity = np.asarray(v, dtype=float).tolist()
         inp.current_acceleration = np.asarray(a, dtype=float).tolist()
@@ -135,10 +163,10 @@ class JointTrajectory:
         self._moving = True
         return self._duration
 
-    def retarget(self, t: float, goal) -> float:
+    def retarget(self, t: float, goal, slow: float = 1.0) -> float:
         """Re-plan to ``goal`` from the state this trajectory has at time ``t``."""
         q, v, a = self.sample(t)
-        return self.plan(t, q, v, a, goal)
+        return self.plan(t, q, v, a, goal, slow)
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Position, velocity, acceleration at time ``t`` (held at the ends)."""

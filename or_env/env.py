@@ -1,20 +1,29 @@
 """``ornurse/ScrubNurse-v0``: the robotic scrub nurse in the operating room, as a Gymnasium env.
 
 One episode is one trial of a surgeon: of the synthetic surgeon (:mod:`or_env.surgeon`), or of
-a corpus directory in the ``ttsnet.corpus`` layout. One step is one cue frame (1 / 20 s = 50 ms)
-with ``EnvConfig.substeps`` physics steps of 2 ms inside. The surgeon's timeline rules (requests,
-waiting, refusals) are those of :mod:`or_env.timeline`; the arm's motion is
+a corpus directory in the ``ttsnet.corpus`` layout. One step is one cue frame, ``dt`` = 1 / 20 s
+= 50 ms, with ``frame_skip`` physics steps of 2 ms inside (both derived from the model's timestep
+and ``or_env.channels.RATE_HZ``; a corpus at another rate is rejected). The surgeon's timeline
+rules (requests, waiting, refusals) are those of :mod:`or_env.timeline`; the arm's motion is
 :mod:`controllers.handover`'s state machine. See docs/ENVIRONMENT.md for the full description.
 
-Actions, ``Discrete(3 + K)`` for the K instrument kinds in ``env.instruments``:
+Actions, ``Discrete(FETCH0 + 2 K)`` for the K instrument kinds in ``env.instruments``
+(``controllers.actions``):
     0 noop: carry on with the current command;
     1 cancel: put a held instrument back into its slot, then go home;
     2 prepare: pre-position above the middle of the tray and wait there (only an arm that is
       empty-handed with no job moves; otherwise ignored, with ``info["ignored"]`` saying why);
-    3 + j fetch ``instruments[j]`` and present it at the surgeon's hand, handle first. While busy:
-      the same kind again changes nothing; another kind re-plans to that slot when the arm is
-      empty-handed, and puts the held instrument back first when it holds one. A kind with no
-      instrument left on the tray is ignored (``info["ignored"]``).
+    3 ask "which one?": the ready surgeon says the instrument's name, heard through ``heard``
+      ``SpeechConfig.answer_delay_s + latency_s`` later (:mod:`or_env.speech`); a surgeon asking
+      for nothing does not answer;
+    4 present: hand the staged instrument over (at once from the staging pose, or on arrival
+      there); ignored with nothing held or being fetched;
+    FETCH0 + j fetch ``instruments[j]`` and present it at the surgeon's hand, handle first. While busy:
+      the same kind again presents it if staged and otherwise changes nothing; another kind
+      re-plans to that slot when the arm is empty-handed, and puts the held instrument back first
+      when it holds one. A kind with no instrument left on the tray is ignored (``info["ignored"]``);
+    FETCH0 + K + j stage ``instruments[j]``: fetch it and hold it at the staging pose near the
+      handover point, out of the surgeon's way (phase ``staged``), until a present.
 Observation (``Dict``), nothing from the ground truth:
     cues (W x M float32): the latest W cue frames as the sensors gave them, oldest first, with
       dropouts (NaN) and the frames before the trial's start set to 0 (values clipped to each
@@ -30,12 +39,17 @@ Observation (``Dict``), nothing from the ground truth:
     held (Discrete K + 1): the kind on the magnet (0 = none);
     in_hand (Discrete K + 1): the kind in the surgeon's hand (0 = none);
     tray (K int64): instruments of each kind resting in the tray;
-    heard (2 int64): the speech recogniser's output, ``[kind id of the instrument named in the
-      latest completed request (0 = none yet), number of completed requests]``. A request's name
-      counts as heard once its last frame has played (the surgeon has finished saying it); a
-      policy adds its own recognition latency. The count tells a repeated name apart.
-Reward per step: minus the surgeon's idle seconds in that step (0.05 while waiting) minus
-``EnvConfig.wrong_delivery_penalty`` for each wrong delivery.
+    heard (2 int64): the speech recogniser's output (:mod:`or_env.speech`), ``[kind id of the
+      latest recognised name (0 = none yet), names recognised so far]``. A name is recognised
+      only when the surgeon said one (or answered "which one?"), ``SpeechConfig.latency_s`` after
+      the surgeon finished saying it, and is another kind's with ``confusion_rate``; names of
+      requests already served are dropped, so a new count always names the request being served;
+    hand_out (Discrete 2): 1 while the surgeon's open hand is held out inside the handover box
+      (``EnvConfig.handover_low`` .. ``handover_high``), as the robot's camera sees it: the gesture
+      a policy reads as "I am waiting for something" when no name came.
+Reward per step: minus the surgeon's idle seconds in that step (``dt`` while waiting) minus
+``EnvConfig.wrong_delivery_penalty`` for a wrong delivery (once per request); the two terms are
+in ``info["reward_terms"]``.
 ``info["oracle"]`` holds ground truth for oracle policies and benchmarks only (never for a
 policy under evaluation): the current frame's event label, the requested instrument, whether
 the surgeon is waiting, and the frames until the next request starts.
@@ -54,18 +68,19 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from controllers.actions import CANCEL, FETCH0, NOOP, PREPARE  # noqa: F401 (re-exported)
-from controllers.handover import PHASE_NAMES, HandoverConfig, HandoverController, Phase, \
+from controllers.actions import ASK, CANCEL, FETCH0, NOOP, PREPARE, PRESENT, n_actions  # noqa: F401 (re-exported)
+from controllers.handover import PHASE_NAMES, WAITING_PHASES, HandoverConfig, HandoverController, \
     weld_attach, weld_detach
 from controllers.ik import ArmIK, IKConfig
 from controllers.trajectory import UR5E_LIMITS, JointTrajectory, MotionScale
 from or_env.channels import CHANNEL_NAMES, CHANNELS, RATE_HZ
 from or_env.scene import HAND, Room, Tray, load_arm, load_room
+from or_env.speech import SpeechConfig, SpeechRecogniser
 from or_env.surgeon import SurgeonConfig, SyntheticSurgeon
 from or_env.surgeon_figure import FigureConfig, SurgeonFigure
 from or_env.timeline import SurgeonTimeline
 from ttsnet.corpus import load_corpus
-from ttsnet.errors import ConfigError, InputError
+from ttsnet.errors import ConfigError, CorpusError, InputError
 
 CAMERAS = ("overview", "nurse", "surgeon")
 
@@ -75,7 +90,6 @@ class EnvConfig:
     """Settings of the scrub-nurse environment (units in the comments)."""
 
     window: int = 20  # cue frames in an observation (1 s at 20 Hz)
-    substeps: int = 25  # physics steps of 2 ms per 50 ms cue frame
     wrong_delivery_penalty: float = 2.0  # s of surgeon idle time one wrong delivery costs
     capture_radius: float = 0.15  # m, handle to palm for the surgeon to take it (HandoverSim)
     max_wait_s: float = 60.0  # a single wait longer than this truncates the episode
@@ -85,6 +99,7 @@ class EnvConfig:
     handover_low: tuple[float, float, float] = (0.34, -0.12, 1.18)
     handover_high: tuple[float, float, float] = (0.66, 0.10, 1.36)
     surgeon: SurgeonConfig = field(default_factory=SurgeonConfig)
+    speech: SpeechConfig = field(default_factory=SpeechConfig)
     figure: FigureConfig = field(default_factory=FigureConfig)
     handover: HandoverConfig = field(default_factory=HandoverConfig)
     motion: MotionScale = field(default_factory=MotionScale)
@@ -95,8 +110,6 @@ class EnvConfig:
             raise ConfigError(f"EnvConfig.window must be a positive integer, got {self.window!r}")
         if not isinstance(self.trial_cache, int) or self.trial_cache < 1:
             raise ConfigError(f"EnvConfig.trial_cache must be a positive integer, got {self.trial_cache!r}")
-        if not isinstance(self.substeps, int) or self.substeps < 1:
-            raise ConfigError(f"EnvConfig.substeps must be a positive integer, got {self.substeps!r}")
         if self.wrong_delivery_penalty < 0 or self.capture_radius <= 0 or self.max_wait_s <= 0:
             raise ConfigError("EnvConfig: wrong_delivery_penalty >= 0, capture_radius > 0 and "
                              "max_wait_s > 0 are required")
@@ -121,7 +134,8 @@ def _open_viewer(model: mujoco.MjModel, data: mujoco.MjData):
 class ScrubNurseEnv(gym.Env):
     """The robotic scrub nurse (see the module docstring for spaces, rules and reward)."""
 
-    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 20}
+    # One render frame per step: the cue clock (or_env.channels.RATE_HZ) sets the frame rate.
+    metadata = {"render_modes": ["rgb_array", "depth_array", "human"], "render_fps": int(round(RATE_HZ))}
 
     def __init__(self, render_mode: str | None = None, config: EnvConfig | None = None,
                  corpus: str | Path | None = None, width: int = 640, height: int = 480,
@@ -130,7 +144,8 @@ class ScrubNurseEnv(gym.Env):
         if not isinstance(config, EnvConfig):
             raise InputError(f"config must be an EnvConfig, got {type(config).__name__}")
         if render_mode not in (None, *self.metadata["render_modes"]):
-            raise InputError(f"render_mode must be None, 'rgb_array' or 'human', got {render_mode!r}")
+            raise InputError(f"render_mode must be None or one of {self.metadata['render_modes']}, "
+                             f"got {render_mode!r}")
         if camera not in CAMERAS:
             raise InputError(f"camera must be one of {CAMERAS}, got {camera!r}")
         if not (isinstance(width, int) and isinstance(height, int) and width > 0 and height > 0):
@@ -139,6 +154,16 @@ class ScrubNurseEnv(gym.Env):
         self.width, self.height, self.camera = width, height, camera
         self.model = load_room()
         self.data = mujoco.MjData(self.model)
+        # Gymnasium's MuJoCo vocabulary: frame_skip physics steps make one step of dt seconds, one
+        # cue frame; both follow from the model's timestep and the cue clock, never set apart.
+        self.rate_hz = RATE_HZ
+        self.frame_skip = int(round(1.0 / (RATE_HZ * self.model.opt.timestep)))
+        self.dt = float(self.model.opt.timestep * self.frame_skip)
+        if self.frame_skip < 1 or abs(self.dt * RATE_HZ - 1.0) > 1e-9 \
+                or self.metadata["render_fps"] != int(round(1.0 / self.dt)):
+            raise ConfigError(f"the room model's timestep {self.model.opt.timestep} s does not "
+                              f"divide the {RATE_HZ:g} Hz cue frame (1 / {RATE_HZ:g} s) into whole "
+                              "physics steps")
         self.room = Room(self.model)
         self.tray = Tray(self.room)
         # Pre-positioning hovers above the slot nearest the middle of the tray.
@@ -146,9 +171,11 @@ class ScrubNurseEnv(gym.Env):
         self._ready_item = self.room.items[int(np.argmin(np.linalg.norm(slots - slots.mean(0), axis=1)))]
         self.instruments: tuple[str, ...] = self.room.kinds
         self._kind_id = {k: i + 1 for i, k in enumerate(self.instruments)}
+        self.speech = SpeechRecogniser(config.speech, self.instruments, RATE_HZ)
         self.controller = HandoverController(
             self.model, self.data, self.room.arm, ArmIK(load_arm(), "tcp", config.ik),
-            JointTrajectory(UR5E_LIMITS, config.motion), config.handover)
+            JointTrajectory(UR5E_LIMITS, config.motion), config.handover,
+            hand_site=self.room.surgeon.palm_site)
         self._corpus = None if corpus is None else self._load_corpus(corpus)
         self._surgeon = SyntheticSurgeon(config.surgeon)
         self._channels = list(self._corpus.channels) if self._corpus else list(CHANNEL_NAMES)
@@ -170,7 +197,7 @@ class ScrubNurseEnv(gym.Env):
         self._qvel_bound = np.float32(2.0) * np.asarray(UR5E_LIMITS.velocity, np.float32)
         rng = self.room.joint_range.astype(np.float32)
         big = np.iinfo(np.int32).max
-        self.action_space = spaces.Discrete(FETCH0 + k)
+        self.action_space = spaces.Discrete(n_actions(k))
         self.observation_space = spaces.Dict({
             "cues": spaces.Box(np.tile(self._cue_low, (w, 1)), np.tile(self._cue_high, (w, 1)),
                                (w, m), np.float32),
@@ -185,6 +212,7 @@ class ScrubNurseEnv(gym.Env):
             "in_hand": spaces.Discrete(k + 1),
             "tray": spaces.Box(0, len(self.room.items), (k,), np.int64),
             "heard": spaces.Box(np.zeros(2, np.int64), np.array([k, big], np.int64), (2,), np.int64),
+            "hand_out": spaces.Discrete(2),
         })
         self._renderer = None
         self._viewer = None
@@ -197,6 +225,10 @@ class ScrubNurseEnv(gym.Env):
         if not path.is_dir():
             raise InputError(f"corpus {str(path)!r} is not a directory")
         corpus = load_corpus(path)
+        if abs(float(corpus.rate_hz) - RATE_HZ) > 1e-9:
+            raise CorpusError(f"corpus {str(path)!r} is sampled at {corpus.rate_hz:g} Hz (meta.json "
+                              f"rate_hz), but the environment steps at the {RATE_HZ:g} Hz cue clock; "
+                              "resample it to that rate")
         missing = sorted(set(corpus.instruments) - set(self.instruments))
         if missing:
             raise InputError(f"corpus {str(path)!r} requests instruments the tray lacks: {missing}; "
@@ -239,16 +271,18 @@ class ScrubNurseEnv(gym.Env):
         elif self._corpus is not None and trial not in trials:
             raise InputError(f"reset: subject {subject!r} has no trial {trial!r}; it has {trials}")
         if self._corpus is None:
-            recording, events = self._synthetic_trial(subject, trial)
+            recording, events, said = self._synthetic_trial(subject, trial)
             wait_rng = np.random.default_rng(self.np_random.integers(2**63))
             source = lambda n: self._surgeon.waiting_frames(subject, n, wait_rng)  # noqa: E731
         else:
             recording = self._corpus.recordings[(subject, trial)]
             events = [e for e in self._corpus.events if e.subject == subject and e.trial == trial]
+            # A corpus does not say which names were spoken: each counts as said at its end.
+            said = {e.start: e.length for e in events if e.label == "give"}
             # A recorded corpus has no waiting model: the surgeon holds the request's last pose.
             source = lambda n: np.repeat(  # noqa: E731
                 recording.signals[self._timeline.request.end - 1][None], n, axis=0)
-        return subject, int(trial), recording, events, source
+        return subject, int(trial), recording, events, source, said
 
     def _synthetic_trial(self, subject: str, trial: int):
         """The synthetic surgeon's trial, from a small cache (generating one takes ~50 ms)."""
@@ -256,18 +290,22 @@ class ScrubNurseEnv(gym.Env):
         if key not in self._trials:
             if len(self._trials) >= self.config.trial_cache:
                 self._trials.pop(next(iter(self._trials)))
-            self._trials[key] = self._surgeon.trial(subject, trial)
+            self._trials[key] = self._surgeon.trial_with_speech(subject, trial)
         return self._trials[key]
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        subject, trial, recording, events, source = self._pick_trial(dict(options or {}))
+        subject, trial, recording, events, source, said = self._pick_trial(dict(options or {}))
         for e in events:
             if e.label == "give" and e.instrument not in self._kind_id:
                 raise InputError(f"trial {subject}/{trial} requests {e.instrument!r}, which the "
                                  f"tray lacks ({list(self.instruments)})")
         self._timeline = SurgeonTimeline(recording.signals, events, source, RATE_HZ,
                                          self.config.waiting_chunk)
+        for r in self._timeline.requests:
+            r.named = r.start in said
+        # Drawn after every other use of the reset seed, so the recogniser changes nothing else.
+        self.speech.reset(said, np.random.default_rng(self.np_random.integers(2**63)))
         self.subject, self.trial = subject, trial
         mujoco.mj_resetData(self.model, self.data)
         self.data.eq_active[:] = 0
@@ -276,8 +314,6 @@ class ScrubNurseEnv(gym.Env):
         self.controller.reset(0.0)
         self.in_hand = None  # Item in the surgeon's hand
         self.delivered: list[str] = []
-        self._presentation = 0  # counts presentations, so a refusal is counted once each
-        self._refused = -1
         self._ignored = None
         self._warnings0 = 0
         self._cues = np.zeros(self.observation_space["cues"].shape, np.float32)
@@ -294,10 +330,12 @@ class ScrubNurseEnv(gym.Env):
         a = np.asarray(action)
         if a.shape != () or not np.issubdtype(a.dtype, np.integer) or isinstance(action, bool):
             raise InputError(f"action must be one integer in [0, {self.action_space.n}) "
-                             f"(0 noop, 1 cancel, 2 prepare, 3+j fetch instruments[j]), got {action!r}")
+                             f"(0 noop, 1 cancel, 2 prepare, 3 ask, 4 present, {FETCH0}+j fetch and "
+                             f"{FETCH0}+K+j stage instruments[j]), got {action!r}")
         if not 0 <= int(a) < self.action_space.n:
             raise InputError(f"action {int(a)} out of range [0, {self.action_space.n}): 0 noop, "
-                             f"1 cancel, 2 prepare, 3..{self.action_space.n - 1} fetch {list(self.instruments)}")
+                             f"1 cancel, 2 prepare, 3 ask, 4 present, {FETCH0}+j fetch and "
+                             f"{FETCH0 + len(self.instruments)}+j stage {list(self.instruments)}")
         return int(a)
 
     def _apply(self, action: int, t: float) -> None:
@@ -308,16 +346,23 @@ class ScrubNurseEnv(gym.Env):
         elif action == PREPARE:
             if not ctl.prepare(t, self._ready_item):
                 self._ignored = "prepare needs an empty-handed arm with no job"
+        elif action == ASK:
+            # An unanswered question says so only by the silence that follows (nothing in info).
+            tl = self._timeline
+            self.speech.ask(tl.request, tl.ready, tl.step_index)
+        elif action == PRESENT:
+            if not ctl.present(t):
+                self._ignored = "present needs an instrument held or being fetched"
         elif action >= FETCH0:
-            kind = self.instruments[action - FETCH0]
+            # FETCH0 + j fetches kind j, FETCH0 + K + j stages it (controllers.actions)
+            j, present = (action - FETCH0) % len(self.instruments), action - FETCH0 < len(self.instruments)
+            kind = self.instruments[j]
             current = ctl.held or ctl.job
-            if current is not None and current.kind == kind:
-                return
-            item = self.tray.available(kind)
+            item = current if current is not None and current.kind == kind else self.tray.available(kind)
             if item is None:
                 self._ignored = f"no {kind} left on the tray"
                 return
-            ctl.fetch(t, item)
+            (ctl.fetch if present else ctl.stage)(t, item)
 
     def _show_frame(self) -> np.ndarray:
         tl = self._timeline
@@ -332,6 +377,7 @@ class ScrubNurseEnv(gym.Env):
         self._cues[-1] = np.clip(np.where(missing, 0.0, frame), self._cue_low, self._cue_high)
         self._dropout[-1] = missing
         self.figure.pose(self.data, frame, tl.ready, holding=self.in_hand is not None)
+        self.speech.update(tl.request, tl.step_index)
         return frame
 
     def _surgeon_takes(self) -> bool:
@@ -341,11 +387,7 @@ class ScrubNurseEnv(gym.Env):
         if item is None or not tl.ready:
             return False
         if item.kind != tl.request.instrument:
-            if self._refused != self._presentation:
-                self._refused = self._presentation
-                tl.refuse()
-                return True
-            return False
+            return tl.refuse()
         palm = self.data.site_xpos[self.room.surgeon.palm_site]
         handle = self.data.xpos[item.body] + self.data.xmat[item.body].reshape(3, 3) @ item.handle_in_body
         if not self.figure.hand_open or np.linalg.norm(palm - handle) > self.config.capture_radius:
@@ -366,23 +408,22 @@ class ScrubNurseEnv(gym.Env):
         action = self._check_action(action)
         ctl, tl, cfg = self.controller, self._timeline, self.config
         self._apply(action, self.data.time)
-        was_presenting = ctl.phase == Phase.PRESENT
         target = self.data.site_xpos[self.room.surgeon.palm_site]
         lo, hi = self._box
         ctl.handover_target = target.copy() if np.all((target >= lo) & (target <= hi)) \
             else self._nominal.copy()
-        for _ in range(cfg.substeps):
+        for _ in range(self.frame_skip):
             ctl.control(self.data.time)
             mujoco.mj_step(self.model, self.data)
         self.tray.sync_robot(ctl.held)
-        if ctl.phase == Phase.PRESENT and not was_presenting:
-            self._presentation += 1
         n_requests_done = tl.current
         wrong = self._surgeon_takes()
         waiting = tl.waiting
-        tl.advance(robot_idle=ctl.phase in (Phase.IDLE, Phase.READY))
+        tl.advance(robot_idle=ctl.phase in WAITING_PHASES)
         completed = tl.requests[n_requests_done] if tl.current > n_requests_done else None
-        reward = -(1.0 / RATE_HZ if waiting else 0.0) - (cfg.wrong_delivery_penalty if wrong else 0.0)
+        terms = {"surgeon_idle": -self.dt if waiting else 0.0,
+                 "wrong_delivery": -cfg.wrong_delivery_penalty if wrong else 0.0}
+        reward = terms["surgeon_idle"] + terms["wrong_delivery"]
         terminated = tl.done
         r = tl.request
         truncated = bool(r is not None and tl.waiting and r.idle_frames / RATE_HZ >= cfg.max_wait_s)
@@ -391,6 +432,7 @@ class ScrubNurseEnv(gym.Env):
         if self.render_mode == "human":
             self.render()
         info = self._info(completed)
+        info["reward_terms"] = terms
         if terminated or truncated:
             info["episode_requests"] = tl.summary()
         return self._obs(), float(reward), bool(terminated), truncated, info
@@ -425,13 +467,15 @@ class ScrubNurseEnv(gym.Env):
             "held": self._id(ctl.held),
             "in_hand": self._id(self.in_hand),
             "tray": np.array([self.tray.count(kd) for kd in self.instruments], np.int64),
-            "heard": self._heard(),
+            "heard": self.speech.heard,
+            "hand_out": int(self._hand_out()),
         }
 
-    def _heard(self) -> np.ndarray:
-        tl = self._timeline
-        spoken = [r for r in tl.requests if r.end <= tl.t]
-        return np.array([self._kind_id[spoken[-1].instrument] if spoken else 0, len(spoken)], np.int64)
+    def _hand_out(self) -> bool:
+        """The surgeon's open hand is held out in the handover box (what the robot's camera sees)."""
+        palm = self.data.site_xpos[self.room.surgeon.palm_site]
+        lo, hi = self._box
+        return bool(self.figure.hand_open and np.all((palm >= lo) & (palm <= hi)))
 
     def _info(self, completed) -> dict:
         tl = self._timeline
@@ -450,6 +494,7 @@ class ScrubNurseEnv(gym.Env):
             "wrong_deliveries": sum(q.wrong_deliveries for q in tl.requests),
             "requests_done": tl.current,
             "requests_total": len(tl.requests),
+            "questions": sum(q.questions for q in tl.requests) + self.speech.stray_questions,
             "robot_contacts": self.room.robot_contact_count(self.data),
             "mujoco_warnings": warnings,
             "ignored": self._ignored or "",
@@ -466,9 +511,12 @@ class ScrubNurseEnv(gym.Env):
 
     # ------------------------------------------------------------------ rendering
     def render(self):
-        if self.render_mode == "rgb_array":
+        """``rgb_array``: (H, W, 3) uint8; ``depth_array``: (H, W) float32 metres from the camera."""
+        if self.render_mode in ("rgb_array", "depth_array"):
             if self._renderer is None:
                 self._renderer = mujoco.Renderer(self.model, self.height, self.width)
+                if self.render_mode == "depth_array":
+                    self._renderer.enable_depth_rendering()
             self._renderer.update_scene(self.data, camera=self.camera)
             return self._renderer.render()
         if self.render_mode == "human":

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from or_env.timeline import Request
 from ttsnet.errors import ConfigError
 
 
@@ -40,10 +41,11 @@ class SpeechConfig:
             raise ConfigError(f"SpeechConfig: latency_s >= 0 and answer_delay_s > 0 are required, "
                               f"got {self.latency_s!r}, {self.answer_delay_s!r}")
         if not 0.0 <= self.confusion_rate <= 1.0:
-            raise ConfigError(f"SpeechConfig.confusion_rate must lie in [0, 1], got {self.confusion_rate!r}")
+            raise ConfigError("SpeechConfig.confusion_rate must lie in [0, 1], "
+                              f"got {self.confusion_rate!r}")
 
 
-def seconds_to_frames(seconds: float, rate_hz: float) -> int:
+def _frames(seconds: float, rate_hz: float) -> int:
     """``seconds`` on the cue clock, rounded to whole frames."""
     return int(round(seconds * rate_hz))
 
@@ -60,8 +62,8 @@ class SpeechRecogniser:
 
     def __init__(self, config: SpeechConfig, kinds: Sequence[str], rate_hz: float):
         self.config, self.kinds = config, tuple(kinds)
-        self._latency = seconds_to_frames(config.latency_s, rate_hz)
-        self._answer = max(1, seconds_to_frames(config.answer_delay_s, rate_hz))
+        self._latency = _frames(config.latency_s, rate_hz)
+        self._answer = max(1, _frames(config.answer_delay_s, rate_hz))
         self.reset({}, np.random.default_rng(0))
 
     def reset(self, said: Mapping[int, int], rng: np.random.Generator) -> None:
@@ -76,7 +78,7 @@ class SpeechRecogniser:
         """``[kind id of the latest recognised name (1-based, 0 = none yet), names so far]``."""
         return np.array([self.kind_id, self.count], np.int64)
 
-    def ask(self, request, ready: bool, step: int) -> bool:
+    def ask(self, request: Request | None, ready: bool, step: int) -> bool:
         """The robot asks "which one?" at env step ``step``; False if the surgeon has nothing to say.
 
         Only a ready surgeon (asking or waiting for ``request``) answers; the answer is heard
@@ -89,7 +91,7 @@ class SpeechRecogniser:
         self._due.append((step + self._answer + self._latency, request.start))
         return True
 
-    def update(self, request, step: int) -> None:
+    def update(self, request: Request | None, step: int) -> None:
         """Recognise every name due by env step ``step`` for ``request`` (None: all served)."""
         if request is None:
             self._due.clear()
@@ -100,12 +102,12 @@ class SpeechRecogniser:
             self._scheduled.add(request.start)
             self._due.append((request.started_step + self._said[request.start] + self._latency,
                               request.start))
-        due = sorted(d for d in self._due if d[0] <= step)
+        n_due = sum(d[0] <= step for d in self._due)
         self._due = [d for d in self._due if d[0] > step]
-        for _ in due:
+        for _ in range(n_due):
             self._recognise(request, step)
 
-    def _recognise(self, request, step: int) -> None:
+    def _recognise(self, request: Request, step: int) -> None:
         kind = request.instrument
         if self.config.confusion_rate > 0 and len(self.kinds) > 1 \
                 and self._rng.random() < self.config.confusion_rate:

@@ -7,6 +7,8 @@ from pathlib import Path
 
 import imageio.v2 as imageio
 import numpy as np
+
+from or_env.channels import RATE_HZ
 from ttsnet.errors import InputError
 
 
@@ -15,7 +17,7 @@ class VideoWriter:
     encoded at :meth:`close`. The suffix of ``path`` picks the format: ``.mp4`` (H.264 via
     imageio-ffmpeg) or ``.gif``. Use as a context manager."""
 
-    def __init__(self, path: str | Path, fps: float = 20.0):
+    def __init__(self, path: str | Path, fps: float = RATE_HZ):
         self.path = Path(path)
         suffix = self.path.suffix.lower()
         if suffix not in (".mp4", ".gif"):
@@ -68,7 +70,7 @@ class VideoWriter:
             self._writer.close()
 
 
-def write_video(path: str | Path, frames: Iterable[np.ndarray], fps: float = 20.0) -> Path:
+def write_video(path: str | Path, frames: Iterable[np.ndarray], fps: float = RATE_HZ) -> Path:
     """Write ``frames`` (each H x W x 3 uint8) to ``path``; ``.mp4`` or ``.gif`` by the suffix.
     Returns the path."""
     with VideoWriter(path, fps) as writer:

@@ -1,14 +1,15 @@
 """``make demo``: the main job. A robot nurse that moves before it is asked, against one that waits.
 
-    python -m ornurse.demo [--out out/demo] [--requests N] [--presentations 600] [--quick] [--publish]
+    ornurse demo [--out out/demo] [--requests N | --full] [--presentations 300] [--quick] [--publish]
 
-1. Generates the synthetic corpus (12 surgeons x 5 trials, seed 0).
-2. Holds out surgeon S01 and trains, on the other eleven only, the streaming TTSNet (ten
-   networks, ``--presentations`` STDP presentations each: a small configuration, the paper's is
-   3600) and the per-instrument next-instrument HMMs.
-3. Runs S01's first procedure (all of it, or its first ``--requests`` requests) with the
+1. Takes the default synthetic corpus (12 surgeons x 5 trials, seed 0).
+2. Holds out surgeon S01 and trains, on the other eleven only, the streaming TTSNet (``--networks``
+   networks of ``--presentations`` STDP presentations each: a small configuration, the paper's is
+   10 x 3600) and the next-instrument model. The trained models are cached in ``--out``/models,
+   keyed by their configuration, so a second run starts at once.
+3. Runs the first ``--requests`` requests of S01's first procedure (``--full``: all of it) with the
    proactive and the reactive policy in the MuJoCo operating room, and writes into ``--out``:
-   ``proactive.mp4`` and ``reactive.mp4`` (overview camera, 10 frames/s, with p(give), the
+   ``proactive.mp4`` and ``reactive.mp4`` (overview camera, 5 frames/s, with p(give), the
    predicted instrument and the surgeon's wait drawn on each frame), ``timeline.png`` (cues,
    p(give), request windows, robot motion phases, waits), ``still.png`` and ``summary.md``,
    and prints the summary table.
@@ -26,8 +27,9 @@ import numpy as np
 from ornurse.experiments.efficiency import EfficiencyConfig, Episode, make_policies, run_episode, summarise, \
     train_models
 from or_env.env import EnvConfig, ScrubNurseEnv
-from or_env.surgeon import SurgeonConfig, SyntheticSurgeon
+from or_env.surgeon import SurgeonConfig, default_corpus
 from or_env.video import VideoWriter
+from ttsnet.progress import progress_bar
 from ttsnet.streaming import StreamingConfig
 
 CUES_SHOWN = ("kinect.head_yaw", "kinect.handRight_state", "kinect.audioConfidence", "myo.emg_1")
@@ -46,12 +48,15 @@ def overlay(frame: np.ndarray, lines: list[str]) -> np.ndarray:
     return np.asarray(image)
 
 
-class Recorder:
-    """Writes every other frame (10 frames/s) with the overlay to ``video``, keeps the cue
-    channels shown, and keeps as the still the first frame in which the arm presents an
-    instrument (the last frame if it never does)."""
+VIDEO_EVERY = 4  # env steps per video frame: at the 20 Hz cue clock, 5 frames/s
 
-    def __init__(self, channels: list[str], video: VideoWriter, every: int = 2):
+
+class Recorder:
+    """Writes every ``every``-th frame with the overlay to ``video``, keeps the cue channels
+    shown, and keeps as the still the first frame in which the arm presents an instrument (the
+    last frame if it never does)."""
+
+    def __init__(self, channels: list[str], video: VideoWriter, every: int = VIDEO_EVERY):
         self.video, self.every, self.step = video, every, 0
         self.index = [channels.index(c) for c in CUES_SHOWN]
         self.cues: list[np.ndarray] = []
@@ -76,7 +81,8 @@ class Recorder:
             self.still, self._still_is_handover = frame, info["phase_name"] == "present"
 
 
-def timeline_plot(episodes: list[Episode], cues: dict[str, np.ndarray], path: Path) -> None:
+def timeline_plot(episodes: list[Episode], cues: dict[str, np.ndarray], path: Path, dt: float) -> None:
+    """Cues, p(give), requests and the robot's phases of each run; ``dt`` is the env step (s)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -85,7 +91,7 @@ def timeline_plot(episodes: list[Episode], cues: dict[str, np.ndarray], path: Pa
     colours = dict(zip(phases, plt.cm.tab20(np.linspace(0, 1, len(phases)))))
     fig, axes = plt.subplots(2 + len(episodes), 1, figsize=(13, 2.2 * (2 + len(episodes))), sharex=False)
     ref = episodes[0]
-    t = np.arange(len(ref.log["label"])) / 20.0
+    t = np.arange(len(ref.log["label"])) * dt
     for k, name in enumerate(CUES_SHOWN):
         x = cues[ref.policy][:, k]
         span = np.nanmax(x) - np.nanmin(x) or 1.0
@@ -95,18 +101,18 @@ def timeline_plot(episodes: list[Episode], cues: dict[str, np.ndarray], path: Pa
     for e in episodes:
         p = np.array(e.log["p_give"])
         if np.isfinite(p).any():
-            axes[1].plot(np.arange(p.size) / 20.0, p, lw=0.9, label=f"p(give), {e.policy}")
+            axes[1].plot(np.arange(p.size) * dt, p, lw=0.9, label=f"p(give), {e.policy}")
     axes[1].set_ylim(0, 1)
     axes[1].set_title("streaming TTSNet p(give); shaded: requests (green), surgeon waiting (red)")
     for ax, e in zip(axes[2:], episodes):
-        tt = np.arange(len(e.log["phase"])) / 20.0
+        tt = np.arange(len(e.log["phase"])) * dt
         for phase in phases:
             on = np.array(e.log["phase"]) == phase
             ax.fill_between(tt, 0, 1, where=on, color=colours[phase], step="post", lw=0, label=phase)
         ax.set_yticks([])
         ax.set_title(f"{e.policy}: robot phases; surgeon idle {sum(r['surgeon_idle_s'] for r in e.requests):.1f} s")
     for ax, e in [(axes[1], ref), *zip(axes[2:], episodes)]:
-        tt = np.arange(len(e.log["label"])) / 20.0
+        tt = np.arange(len(e.log["label"])) * dt
         label = np.array(e.log["label"])
         ax.fill_between(tt, 0, 1, where=label == "request", color="green", alpha=0.2, step="post", lw=0,
                         transform=ax.get_xaxis_transform())
@@ -120,16 +126,23 @@ def timeline_plot(episodes: list[Episode], cues: dict[str, np.ndarray], path: Pa
     plt.close(fig)
 
 
+DEFAULT_REQUESTS = 4
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The demo's options (shared by ``python -m ornurse.demo`` and ``ornurse demo``)."""
     from ornurse.commands import writable_dir
 
     parser.add_argument("--out", type=writable_dir, default=Path("out/demo"))
-    parser.add_argument("--requests", type=int, default=None,
-                        help="stop after this many requests (default: the whole procedure)")
-    parser.add_argument("--presentations", type=int, default=600, help="STDP presentations per network")
+    length = parser.add_mutually_exclusive_group()
+    length.add_argument("--requests", type=int, default=DEFAULT_REQUESTS,
+                        help=f"stop after this many requests (default {DEFAULT_REQUESTS})")
+    length.add_argument("--full", action="store_true", help="run the whole procedure")
+    parser.add_argument("--presentations", type=int, default=300, help="STDP presentations per network")
+    parser.add_argument("--networks", type=int, default=6, help="networks of the streaming TTSNet")
     parser.add_argument("--subject", default="S01")
-    parser.add_argument("--quick", action="store_true", help="3 requests, 150 presentations, 6 networks")
+    parser.add_argument("--quick", action="store_true",
+                        help="3 requests, 150 presentations, 4 networks (a smoke run)")
     parser.add_argument("--publish", action="store_true",
                         help="also copy the still to docs/img/demo_still.png and the table to "
                              "benchmarks/results/demo.md (what the README shows)")
@@ -149,10 +162,14 @@ def command_line(args: argparse.Namespace) -> str:
     if args.quick:
         parts.append("--quick")
     else:
-        if args.requests is not None:
+        if args.full:
+            parts.append("--full")
+        elif args.requests != DEFAULT_REQUESTS:
             parts.append(f"--requests {args.requests}")
-        if args.presentations != 600:
+        if args.presentations != 300:
             parts.append(f"--presentations {args.presentations}")
+        if args.networks != 6:
+            parts.append(f"--networks {args.networks}")
     if args.subject != "S01":
         parts.append(f"--subject {args.subject}")
     if args.publish:
@@ -160,45 +177,68 @@ def command_line(args: argparse.Namespace) -> str:
     return " ".join(parts)
 
 
+def cached_models(corpus, subject: str, config: EfficiencyConfig, directory: Path):
+    """``train_models(corpus, subject, config)``, loaded from ``directory`` when the same
+    configuration was trained before (the key hashes the config and the package version)."""
+    import hashlib
+
+    import joblib
+
+    from ornurse import __version__
+
+    key = hashlib.sha256(f"{__version__} {subject} {config!r} {corpus.statistics()!r}".encode()).hexdigest()[:16]
+    path = directory / f"models-{key}.joblib"
+    if path.exists():
+        try:
+            return joblib.load(path), True
+        except Exception:  # a cache from an incompatible build: train again and overwrite it
+            path.unlink()
+    models = train_models(corpus, subject, config)
+    directory.mkdir(parents=True, exist_ok=True)
+    joblib.dump(models, path)
+    return models, False
+
+
 def run(args: argparse.Namespace) -> int:
     """Train, run both policies, write the videos, the plot and the summary into ``args.out``."""
     if args.quick:
-        args.requests, args.presentations = 3, 150
+        args.requests, args.presentations, args.networks, args.full = 3, 150, 4, False
+    requests = None if args.full else args.requests
     start = time.perf_counter()
     args.out.mkdir(parents=True, exist_ok=True)
     surgeon = SurgeonConfig()
-    print("generating the synthetic corpus (12 surgeons x 5 trials)...", flush=True)
-    corpus = SyntheticSurgeon(surgeon).corpus()
-    config = EfficiencyConfig(subjects=(args.subject,), max_requests=args.requests,
-                              n_presentations=args.presentations, n_features=6 if args.quick else 10,
+    corpus = default_corpus(surgeon.seed)
+    config = EfficiencyConfig(subjects=(args.subject,), max_requests=requests,
+                              n_presentations=args.presentations, n_features=args.networks,
                               policies=("proactive", "reactive"), surgeon=surgeon,
                               streaming=StreamingConfig(max_windows=800))
     print(f"training on every surgeon but {args.subject}: streaming TTSNet "
-          f"({config.n_features} networks x {args.presentations} presentations) and next-instrument HMMs...",
-          flush=True)
-    turn, what = train_models(corpus, args.subject, config)
-    env = ScrubNurseEnv(render_mode="rgb_array", config=EnvConfig(surgeon=surgeon), width=480, height=360)
-    from tqdm.auto import tqdm
-
+          f"({config.n_features} networks x {args.presentations} presentations) and the "
+          "next-instrument model...", flush=True)
+    (turn, what), from_cache = cached_models(corpus, args.subject, config, args.out / "models")
+    print(f"models {'loaded from the cache' if from_cache else 'trained'} "
+          f"({time.perf_counter() - start:.0f} s)", flush=True)
+    env = ScrubNurseEnv(render_mode="rgb_array", config=EnvConfig(surgeon=surgeon), width=400, height=300)
     episodes, cues = [], {}
     for name, policy in make_policies(turn, what, config).items():
-        with VideoWriter(args.out / f"{name}.mp4", fps=10) as video:
+        with VideoWriter(args.out / f"{name}.mp4", fps=env.metadata["render_fps"] / VIDEO_EVERY) as video, \
+                progress_bar(desc=f"{name} procedure", unit="frame") as bar:
             recorder = Recorder(list(corpus.channels), video)
-            bar = tqdm(desc=f"{name} procedure", unit="frame")
 
             def on_step(env_, obs, info, pol, rec=recorder, bar=bar):
                 rec(env_, obs, info, pol)
                 bar.update()
 
-            episode = run_episode(env, policy, args.subject, config.trial, args.requests, on_step=on_step)
-            bar.close()
+            episode = run_episode(env, policy, args.subject, config.trial, requests, on_step=on_step)
         episodes.append(episode)
         cues[name] = np.array(recorder.cues)
+        print(f"{name}: {len(episode.requests)} requests, {episode.time_s:.0f} s of surgery "
+              f"({time.perf_counter() - start:.0f} s)", flush=True)
         if name == "proactive":
             from PIL import Image
             Image.fromarray(recorder.still).save(args.out / "still.png")
     env.close()
-    timeline_plot(episodes, cues, args.out / "timeline.png")
+    timeline_plot(episodes, cues, args.out / "timeline.png", env.dt)
     summary = summarise(episodes)
     table = ["| policy | requests | surgeon idle / request (s) | procedure (s) | wrong deliveries | robot idle (s) |",
              "|---|---|---|---|---|---|"]
@@ -208,7 +248,7 @@ def run(args: argparse.Namespace) -> int:
     text = "\n".join(table)
     (args.out / "summary.md").write_text(
         f"Demo: surgeon {args.subject}, trial 1, "
-        f"{'the whole procedure' if args.requests is None else f'first {args.requests} requests'}; "
+        f"{'the whole procedure' if requests is None else f'first {requests} requests'}; "
         f"models trained on the other "
         f"surgeons ({config.n_features} networks x {args.presentations} STDP presentations).\n"
         f"Command: `{command_line(args)}`\n\n{text}\n")

@@ -3,7 +3,8 @@
 A corpus is a directory with
 - ``meta.json``: ``{"rate_hz": 20, "channels": [names...], "instruments": [names...]}``
 - ``signals.csv``: ``subject,trial,frame,<one column per channel, in meta order>``; an empty
-  field is a dropout (NaN). Optional: next-instrument prediction needs only events.
+  field is a dropout (NaN). Optional: next-instrument prediction needs only events. An
+  *events-only* corpus (request sequences alone) has ``"channels": []`` and no signals.csv.
 - ``events.csv``: ``subject,trial,start_frame,end_frame,label,instrument``; frames half-open
   ``[start, end)``; label ``give`` or ``keep``; instrument empty for keep events.
 
@@ -92,6 +93,11 @@ class Corpus:
     @property
     def has_signals(self) -> bool:
         return bool(self.recordings)
+
+    @property
+    def events_only(self) -> bool:
+        """No channels: a corpus of annotated events (request sequences) alone."""
+        return not self.channels
 
     def labels(self, events: Iterable[Event] | None = None) -> np.ndarray:
         """Class index of each event (``LABELS``: 0 = keep, 1 = give), shape (n,) int64."""
@@ -191,6 +197,9 @@ class Corpus:
         """Check the in-memory corpus is consistent; raises ValueError naming the first problem."""
         _check_meta(self.rate_hz, self.channels, self.instruments, where="corpus")
         lengths = None
+        if self.recordings and self.events_only:
+            raise CorpusError("corpus: field 'channels': empty (an events-only corpus) but the "
+                              f"corpus holds {len(self.recordings)} recordings")
         if self.recordings:
             lengths = {}
             for key, rec in self.recordings.items():
@@ -222,9 +231,10 @@ def _check_meta(rate_hz, channels, instruments, where: str) -> None:
     if isinstance(rate_hz, bool) or not isinstance(rate_hz, (int, float)) \
             or not math.isfinite(rate_hz) or rate_hz <= 0:
         raise CorpusError(f"{where}: field 'rate_hz': expected a positive number, got {rate_hz!r}")
-    for name, values, allow_empty in (("channels", channels, False), ("instruments", instruments, True)):
-        if not isinstance(values, (list, tuple)) or (not values and not allow_empty):
-            raise CorpusError(f"{where}: field '{name}': expected a non-empty list of names, "
+    # channels may be empty: an events-only corpus (request sequences, no sensor streams)
+    for name, values in (("channels", channels), ("instruments", instruments)):
+        if not isinstance(values, (list, tuple)):
+            raise CorpusError(f"{where}: field '{name}': expected a list of names, "
                              f"got {values!r}")
         for v in values:
             if not isinstance(v, str) or not v.strip() or any(c in v for c in _FORBIDDEN_ID_CHARS):
@@ -447,6 +457,10 @@ def load_corpus(path: str | Path, *, signals: bool = True) -> Corpus:
     rate_hz, channels, instruments = _read_meta(path)
     events, lines = _read_events(path, instruments)
     recordings: dict[tuple[str, int], Recording] = {}
+    if not channels and (path / SIGNALS_FILE).is_file():
+        raise CorpusError(f"{path / SIGNALS_FILE}: {path / META_FILE} lists no channels (an "
+                          f"events-only corpus), so there are no signals to read; remove "
+                          f"{SIGNALS_FILE} or list its channels in field 'channels'")
     if signals and (path / SIGNALS_FILE).is_file():
         recordings = _read_signals(path, channels)
         lengths = {k: r.n_frames for k, r in recordings.items()}

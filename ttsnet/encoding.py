@@ -1,8 +1,13 @@
 """Neuron mapping: turning a quantised feature sequence into SNN stimulation (paper section V.A).
 
-Each of the V levels owns ``neurons_per_level`` excitatory neurons drawn at random (disjoint
-groups of a random permutation, so V x 5 = 200 covers the excitatory population exactly at the
-paper's defaults). Frame ``t`` of an event occupies milliseconds ``[5t, 5t + 5)``: its level's
+Each of the V levels owns ``neurons_per_level`` excitatory neurons (V x 5 = 200 covers the
+excitatory population exactly at the paper's defaults), by ``mapping``:
+
+- ``"contiguous"`` (issue 11): level q owns neurons ``[q P, (q + 1) P)``, so a block of
+  consecutive neurons (one NHNF bin over the neuron axis) holds neighbouring levels;
+- ``"random"`` (this project's earlier reading): disjoint groups of a random permutation, so an
+  NHNF bin mixes unrelated levels.
+ Frame ``t`` of an event occupies milliseconds ``[5t, 5t + 5)``: its level's
 neurons are stimulated one after another, one per millisecond, with I = 20 (the stimulus current
 is applied by the network). At 20 Hz one frame is 50 ms of real time; the network sees it
 compressed into 5 ms, so an event of up to ``t_ms / 5`` frames (50 at T = 250 ms) fits.
@@ -23,13 +28,21 @@ class EventTooLongWarning(UserWarning):
     """An event had more frames than fit into the simulation window and was resampled."""
 
 
-def level_neurons(n_levels: int, neurons_per_level: int, n_exc: int, seed: int) -> np.ndarray:
-    """Draw the neuron groups: (n_levels x neurons_per_level) int32 excitatory indices."""
+MAPPINGS = ("contiguous", "random")
+
+
+def level_neurons(n_levels: int, neurons_per_level: int, n_exc: int, seed: int,
+                  mapping: str = "random") -> np.ndarray:
+    """The neuron groups: (n_levels x neurons_per_level) int32 excitatory indices."""
     if n_levels * neurons_per_level > n_exc:
         raise InputError(
             f"{n_levels} levels x {neurons_per_level} neurons need {n_levels * neurons_per_level} "
             f"distinct excitatory neurons, the network has {n_exc}"
         )
+    if mapping not in MAPPINGS:
+        raise InputError(f"mapping must be one of {MAPPINGS}, got {mapping!r}")
+    if mapping == "contiguous":
+        return np.arange(n_levels * neurons_per_level, dtype=np.int32).reshape(n_levels, neurons_per_level)
     perm = np.random.default_rng(seed).permutation(n_exc)
     return perm[: n_levels * neurons_per_level].reshape(n_levels, neurons_per_level).astype(np.int32)
 

@@ -1,13 +1,27 @@
-"""Leave-one-subject-out evaluation of early turn-taking prediction (paper section VI.C).
+"""Nested leave-one-subject-out evaluation of early turn-taking prediction (paper section VI.C,
+issue 11).
 
 Every subject is held out in turn. Within a fold, preprocessing statistics, feature selection,
-STDP training and classifier grid searches see the training subjects only. Each method is
-trained on full events and scored by the F1 of the give class on the first ``tau`` of every
-held-out event, for each ``tau``; the AUC of the F1(tau) curve (eq. (11)) summarises a method.
+STDP training, head parameters and decision thresholds see the training subjects only; every
+choice a method makes is made on inner folds of the training subjects (``GroupKFold`` by
+subject). Each method is scored on the first ``tau`` of every held-out event, for each ``tau``:
+the F1 of the give class, the ROC AUC of its give score and the fraction of events it predicts
+give (``give_rate``); the AUC of the F1(tau) curve (eq. (11)) summarises a method.
+
+Events reach the methods preprocessed (causal fill, EWMA, z-score on the whole recording) and
+cut from the stream; TTSNet-family methods (``ttsnet``, ``no-snn``, ``snn-png``) get each event
+with :data:`ttsnet.filters.LEAD_FRAMES` frames of the stream before it (``*_context``), which
+their causal filters read as history; the first frame of the recording is repeated where the
+recording starts later than that.
 
 Methods are registered in :data:`METHODS` by name; a method is a factory taking the fold's
 :class:`FoldContext` and returning an object with ``predict_at(events, tau) -> labels`` and,
-optionally, ``fit_report() -> dict`` (JSON-able), stored with the fold's results.
+optionally, ``scores_at(events, tau) -> give scores`` (for the ROC AUC) and
+``fit_report() -> dict`` (JSON-able), stored with the fold's results.
+
+``EvalConfig.paper_config()`` (``ttsnet eval --config paper``) is this project's earlier reading
+of the paper (:data:`ttsnet.model.PAPER_PARAMS`: full-event training, Platt + argmax, centred
+filters, RS+FS, ...), for comparison.
 """
 
 from __future__ import annotations
@@ -17,18 +31,22 @@ from dataclasses import asdict, dataclass, field
 from typing import Callable, Protocol, Sequence
 
 import numpy as np
-from sklearn.metrics import f1_score
+from sklearn.metrics import f1_score, roc_auc_score
 
 from ttsnet.baselines.hmm import hmm_method
 from ttsnet.baselines.ishii import ishii_method
+from ttsnet.baselines.rf_stats import rf_stats_method
 from ttsnet.baselines.snn_png import snn_png_method
 from ttsnet.corpus import Corpus
 from ttsnet.encoding import prefix_length
-from ttsnet.model import TTSNetClassifier
+from ttsnet.filters import LEAD_FRAMES
+from ttsnet.heads import HEADS
+from ttsnet.model import PAPER_PARAMS, TTSNetClassifier
 from ttsnet.preprocess import make_preprocessor
 from ttsnet.errors import ConfigError, InputError
 
 DEFAULT_TAUS = tuple(round(0.1 * k, 1) for k in range(1, 11))  # section VI.C: 10 % ... 100 %
+READINGS = ("issue11", "paper")
 
 
 @dataclass(frozen=True)
@@ -40,11 +58,18 @@ class EvalConfig:
     seed: int = 0
     n_features: int = 10  # m = 10 selected features, one network each (section VI.B)
     n_bins: int = 10  # NHNF bins B
-    classifier: str = "svm"
-    kernels: tuple[str, str] = ("RS", "FS")
+    classifier: str = "svm"  # base classifier of the paper reading's head
+    kernels: tuple[str, str] = ("RS", "LTS")  # the pair the paper uses for Figs. 14-15 (after Fig. 13)
     n_presentations: int = 3600  # 3600 x 250 ms of STDP per network (section V.B.1)
     max_folds: int | None = None  # None: every subject is held out once
     quick: bool = False
+    reading: str = "issue11"  # "paper": this project's earlier reading (PAPER_PARAMS)
+    head: str = "nystroem"  # TTSNet's decision head (ttsnet.heads), issue11 reading
+    # candidate numbers of networks the inner folds choose from; None: half and all n_features
+    feature_counts: tuple[int, ...] | None = None
+    # candidate NHNF bin counts the inner folds choose from: with 250 neurons and contiguous
+    # 5-neuron level blocks, bins of 5, 2 and 1 level(s)
+    bin_counts: tuple[int, ...] = (10, 25, 50)
 
     @classmethod
     def quick_config(cls, **overrides) -> "EvalConfig":
@@ -52,6 +77,31 @@ class EvalConfig:
         values = dict(n_presentations=150, max_folds=3, n_features=6, quick=True)
         values.update(overrides)
         return cls(**values)
+
+    @classmethod
+    def paper_config(cls, **overrides) -> "EvalConfig":
+        """This project's earlier reading of the paper (``--config paper``), for comparison."""
+        values = dict(reading="paper", kernels=tuple(PAPER_PARAMS["kernels"]))
+        values.update(overrides)
+        return cls(**values)
+
+    def ttsnet_params(self) -> dict:
+        """The :class:`TTSNetClassifier` parameters of this configuration."""
+        params = dict(n_features=self.n_features, n_bins=self.n_bins, classifier=self.classifier,
+                      n_presentations=self.n_presentations, random_state=self.seed)
+        if self.reading == "paper":
+            params.update(PAPER_PARAMS)
+        else:
+            counts = self.feature_counts or (max(1, (self.n_features + 1) // 2), self.n_features)
+            params.update(head=self.head, lead_in=LEAD_FRAMES, feature_counts=tuple(counts),
+                          bin_counts=tuple(self.bin_counts))
+        params["kernels"] = tuple(self.kernels)
+        return params
+
+    @property
+    def lead_in(self) -> int:
+        """Frames of stream history in front of each TTSNet-family event."""
+        return 0 if self.reading == "paper" else LEAD_FRAMES
 
     def __post_init__(self):
         if not self.methods:
@@ -65,11 +115,20 @@ class EvalConfig:
             prefix_length(1, tau)
         if self.max_folds is not None and self.max_folds < 1:
             raise ConfigError(f"max_folds must be >= 1 or None, got {self.max_folds}")
+        if self.reading not in READINGS:
+            raise ConfigError(f"reading must be one of {READINGS}, got {self.reading!r}")
+        if self.head not in HEADS:
+            raise ConfigError(f"head must be one of {HEADS}, got {self.head!r}")
+        if self.feature_counts is not None and not all(
+                1 <= int(c) <= self.n_features for c in self.feature_counts):
+            raise ConfigError(f"feature_counts must lie in [1, n_features={self.n_features}], "
+                              f"got {self.feature_counts}")
 
 
 @dataclass
 class FoldData:
-    """Preprocessed events of one fold, split by subject."""
+    """Preprocessed events of one fold, split by subject. ``*_context``: the same events with
+    ``lead_in`` frames of the stream before each (the events themselves when it is 0)."""
 
     held_out: str
     train_events: list[np.ndarray]
@@ -77,6 +136,15 @@ class FoldData:
     train_subjects: np.ndarray
     test_events: list[np.ndarray]
     test_labels: np.ndarray
+    lead_in: int = 0
+    train_context: list[np.ndarray] | None = None
+    test_context: list[np.ndarray] | None = None
+
+    def __post_init__(self):
+        if self.train_context is None:
+            self.train_context = self.train_events
+        if self.test_context is None:
+            self.test_context = self.test_events
 
 
 @dataclass
@@ -87,15 +155,15 @@ class FoldContext:
     config: EvalConfig
     _cache: dict = field(default_factory=dict)
 
-    def ttsnet(self) -> TTSNetClassifier:
-        """The fold's TTSNet (its SNN group is shared by every method that asks)."""
-        if "ttsnet" not in self._cache:
-            c = self.config
-            model = TTSNetClassifier(n_features=c.n_features, n_bins=c.n_bins, classifier=c.classifier,
-                                     kernels=c.kernels, n_presentations=c.n_presentations,
-                                     random_state=c.seed)
-            self._cache["ttsnet"] = model.fit(self.data.train_events, self.data.train_labels)
-        return self._cache["ttsnet"]
+    def ttsnet(self, use_network: bool = True) -> TTSNetClassifier:
+        """The fold's TTSNet (its SNN group is shared by every method that asks); with
+        ``use_network=False`` the same pipeline without the network (``no-snn``)."""
+        key = "ttsnet" if use_network else "no-snn"
+        if key not in self._cache:
+            model = TTSNetClassifier(**self.config.ttsnet_params(), use_network=use_network)
+            self._cache[key] = model.fit(self.data.train_context, self.data.train_labels,
+                                         groups=self.data.train_subjects)
+        return self._cache[key]
 
 
 class Method(Protocol):
@@ -103,17 +171,38 @@ class Method(Protocol):
 
 
 class _TTSNetMethod:
-    def __init__(self, context: FoldContext, mode: str):
-        self.model = context.ttsnet()
+    """A fitted TTSNet in the protocol; it is handed the events with their lead-in
+    (``FoldData.test_context``, see :func:`run_fold`). The first call scores the events at
+    every tau of the protocol at once (one simulation in "prefix" mode)."""
+
+    wants_context = True
+
+    def __init__(self, context: FoldContext, mode: str | None, use_network: bool = True):
+        self.model = context.ttsnet(use_network)
         self.mode = mode
+        self.taus = tuple(float(t) for t in context.config.taus)
+        self._events, self._scores = None, {}
+
+    def scores_at(self, events, tau):
+        if events is not self._events:
+            self._events = events
+            self._scores = self.model.decision_at(events, self.taus, self.mode)
+        if float(tau) not in self._scores:
+            self._scores[float(tau)] = self.model.decision_function(events, tau, self.mode)
+        return self._scores[float(tau)]
 
     def predict_at(self, events, tau):
-        return self.model.predict(events, tau=tau, mode=self.mode)
+        return self.model._label(self.scores_at(events, tau))
+
+    def fit_report(self) -> dict:
+        return self.model.fit_report()
 
 
 METHODS: dict[str, Callable[[FoldContext], Method]] = {
-    "ttsnet": lambda ctx: _TTSNetMethod(ctx, "continue"),
+    "ttsnet": lambda ctx: _TTSNetMethod(ctx, None),  # the model's own partial_mode
     "ttsnet-prefix": lambda ctx: _TTSNetMethod(ctx, "prefix"),
+    "no-snn": lambda ctx: _TTSNetMethod(ctx, None, use_network=False),  # ablation, issue 11
+    "rf-stats": rf_stats_method,  # issue 11 baseline
     "hmm": hmm_method,  # baselines, section VI.C.3
     "ishii": ishii_method,
     "snn-png": snn_png_method,
@@ -136,37 +225,58 @@ def auc(taus: Sequence[float], f1: Sequence[float]) -> float:
     return float(np.sum((f1[1:] + f1[:-1]) * np.diff(taus)) / 2.0 / (taus[-1] - taus[0]))
 
 
-def fold_data(corpus: Corpus, held_out: str) -> FoldData:
-    """Preprocess with training-subject statistics and cut the events of one fold."""
+def fold_data(corpus: Corpus, held_out: str, lead_in: int = 0) -> FoldData:
+    """Preprocess with training-subject statistics and cut the events of one fold; with
+    ``lead_in`` > 0 also each event with that many frames of the stream before it."""
     keys = sorted(corpus.recordings)
     pipeline = make_preprocessor().fit([corpus.recordings[k].signals for k in keys if k[0] != held_out])
     recordings = {k: pipeline.transform(corpus.recordings[k].signals) for k in keys}
-    train, test = ([], [], []), ([], [])
+    train, test = ([], [], [], []), ([], [], [])
     for event in corpus.events:
-        segment = recordings[(event.subject, event.trial)][event.start:event.end]
+        stream = recordings[(event.subject, event.trial)]
+        segment = stream[event.start:event.end]
+        context = with_history(stream, event.start, event.end, lead_in) if lead_in else segment
         label = 1 if event.label == "give" else 0
-        if event.subject == held_out:
-            test[0].append(segment)
-            test[1].append(label)
-        else:
-            train[0].append(segment)
-            train[1].append(label)
-            train[2].append(event.subject)
-    return FoldData(held_out, train[0], np.array(train[1]), np.array(train[2]), test[0], np.array(test[1]))
+        side = test if event.subject == held_out else train
+        side[0].append(segment)
+        side[1].append(label)
+        side[2].append(context)
+        if side is train:
+            train[3].append(event.subject)
+    return FoldData(held_out, train[0], np.array(train[1]), np.array(train[3]), test[0],
+                    np.array(test[1]), lead_in, train[2], test[2])
+
+
+def with_history(stream: np.ndarray, start: int, end: int, lead_in: int) -> np.ndarray:
+    """Frames ``start - lead_in .. end`` of ``stream``; before frame 0 the first frame repeats."""
+    lo = start - lead_in
+    if lo >= 0:
+        return stream[lo:end]
+    return np.concatenate([np.repeat(stream[:1], -lo, axis=0), stream[:end]])
 
 
 def run_fold(corpus: Corpus, held_out: str, config: EvalConfig) -> dict[str, dict]:
-    """Per method, for one held-out subject: ``{"f1": {tau: F1 of give}}``, plus ``"fit"``, the
-    method's own report of its training (e.g. HMM convergence), when it gives one."""
-    context = FoldContext(fold_data(corpus, held_out), config)
+    """Per method, for one held-out subject: ``{"f1": {tau: F1 of give}, "roc_auc": {tau: ROC
+    AUC of the give score, None without a score or with one class}, "give_rate": {tau: fraction
+    predicted give}}``, plus ``"fit"``, the method's own report of its training (e.g. HMM
+    convergence, the inner folds' choices), when it gives one."""
+    context = FoldContext(fold_data(corpus, held_out, config.lead_in), config)
+    data = context.data
     scores = {}
     for name in config.methods:
         method = METHODS[name](context)
-        scores[name] = {"f1": {
-            f"{tau:.1f}": float(f1_score(context.data.test_labels,
-                                         method.predict_at(context.data.test_events, tau),
-                                         pos_label=1, zero_division=0))
-            for tau in config.taus}}
+        events = data.test_context if getattr(method, "wants_context", False) else data.test_events
+        row = {"f1": {}, "roc_auc": {}, "give_rate": {}}
+        for tau in config.taus:
+            key = f"{tau:.1f}"
+            predicted = np.asarray(method.predict_at(events, tau))
+            row["f1"][key] = float(f1_score(data.test_labels, predicted, pos_label=1, zero_division=0))
+            row["give_rate"][key] = float(np.mean(predicted == 1))
+            ranking = getattr(method, "scores_at", None)
+            both = np.unique(data.test_labels).size == 2
+            row["roc_auc"][key] = (float(roc_auc_score(data.test_labels, ranking(events, tau)))
+                                   if callable(ranking) and both else None)
+        scores[name] = row
         if callable(getattr(method, "fit_report", None)):
             scores[name]["fit"] = method.fit_report()
     return scores
@@ -209,16 +319,30 @@ def evaluate(corpus: Corpus, config: EvalConfig = EvalConfig(), n_jobs: int = 1,
 
 
 def summarise(folds: list[dict], taus: Sequence[float]) -> dict:
-    """Mean over folds per tau, its AUC, and median with MAD (the per-fold spread)."""
+    """Mean over folds per tau, its AUC, and median with MAD (the per-fold spread); the mean
+    ``roc_auc`` (over the folds that have one; None if none has) and ``give_rate`` when the
+    folds carry them, and how many folds predicted a single class at some tau."""
     keys = [f"{tau:.1f}" for tau in taus]
     table = np.array([[fold["f1"][k] for k in keys] for fold in folds])
     mean = table.mean(axis=0)
     median = np.median(table, axis=0)
     mad = np.median(np.abs(table - median), axis=0)
-    return {
+    out = {
         "f1": dict(zip(keys, map(float, mean))),
         "auc": auc(taus, mean),
         "f1_median": dict(zip(keys, map(float, median))),
         "f1_mad": dict(zip(keys, map(float, mad))),
-        "folds": folds,
     }
+    if all("roc_auc" in fold for fold in folds):
+        out["roc_auc"] = {k: _mean_or_none([fold["roc_auc"][k] for fold in folds]) for k in keys}
+    if all("give_rate" in fold for fold in folds):
+        out["give_rate"] = {k: float(np.mean([fold["give_rate"][k] for fold in folds])) for k in keys}
+        out["single_class_folds"] = sum(
+            any(fold["give_rate"][k] in (0.0, 1.0) for k in keys) for fold in folds)
+    out["folds"] = folds
+    return out
+
+
+def _mean_or_none(values: list) -> float | None:
+    present = [v for v in values if v is not None]
+    return float(np.mean(present)) if present else None

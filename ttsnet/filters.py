@@ -1,9 +1,18 @@
 """The filter bank and chi-square feature selection (paper section VI.B, Table 2).
 
 Each of the M channels is filtered by six 1-D filters, giving M x 6 candidate features
-``(channel, filter)``. The filters act along time (frames at 20 Hz) on z-normalised signals, with
-centred kernels: they are *non-causal* and run offline on whole events, as the paper applies
-them to annotated event segments; edges replicate the first/last frame (``mode="nearest"``).
+``(channel, filter)``. The filters act along time (frames at 20 Hz) on z-normalised signals.
+Two modes (``causal``):
+
+- centred (``causal=False``, the paper's reading): the kernels are centred, so frame t sees
+  frames after it; they run offline on whole event segments, edges replicating the first/last
+  frame (``mode="nearest"``). A prefix of an event filtered this way has seen the future.
+- causal (``causal=True``, issue 11): each kernel is delayed by its radius r (the standard way
+  to make a linear-phase FIR filter causal), so output t is the centred response at t - r and
+  depends on frames t - 2r .. t only; Canny's non-maximum suppression needs one more frame
+  (delay r + 1). Frames before the first are the first frame repeated. Run on the stream
+  before events are cut (:data:`LEAD_FRAMES` of lead-in are enough to warm every filter up),
+  a prefix sees only its past.
 
 =========  ==================================================================================
 identity   ``y = x``
@@ -74,6 +83,8 @@ KERNELS: dict[str, np.ndarray] = {
     "gabor_2": _gabor(0.125, 2.5),
 }
 _CANNY_KERNEL = _gaussian_derivative(CANNY_SIGMA, 1)
+# frames of history a causal filter reads (the widest kernel, plus Canny's one-frame look-ahead)
+LEAD_FRAMES = max([k.size for k in KERNELS.values()] + [_CANNY_KERNEL.size + 1])
 
 
 def _check_name(name: str) -> None:
@@ -92,22 +103,40 @@ def _check_signal(x, what: str) -> tuple[np.ndarray, bool]:
     return (a[:, None], True) if a.ndim == 1 else (a, False)
 
 
-def apply_filter(x: np.ndarray, name: str) -> np.ndarray:
-    """Filter x ((L,) or (L, M), frames along axis 0) with filter ``name``; same shape."""
+def apply_filter(x: np.ndarray, name: str, causal: bool = False) -> np.ndarray:
+    """Filter x ((L,) or (L, M), frames along axis 0) with filter ``name``; same shape.
+    ``causal``: the delayed one-sided version (see the module docstring)."""
     _check_name(name)
     a, was_1d = _check_signal(x, f"apply_filter({name!r})")
     if name == "identity":
         out = a.copy()
     elif name == "canny":
-        g = correlate1d(a, _CANNY_KERNEL, axis=0, mode="nearest")
-        mag = np.abs(g)
-        pad = np.pad(mag, ((1, 1), (0, 0)), mode="edge")
-        prev, nxt = pad[:-2], pad[2:]
-        peak = (mag > prev) & (mag >= nxt)  # on a two-frame plateau keep the first frame
-        out = np.where(peak & (mag >= CANNY_THRESHOLD), g, 0.0)
+        out = _canny(a, causal)
     else:
-        out = correlate1d(a, KERNELS[name], axis=0, mode="nearest")
+        out = _correlate(a, KERNELS[name], causal)
     return out[:, 0] if was_1d else out
+
+
+def _correlate(a: np.ndarray, kernel: np.ndarray, causal: bool) -> np.ndarray:
+    if not causal:
+        return correlate1d(a, kernel, axis=0, mode="nearest")
+    r = kernel.size // 2
+    # 2r copies of the first frame in front: centred output r + t reads padded[t .. t + 2r],
+    # i.e. frames t - 2r .. t of the signal
+    padded = np.concatenate([np.repeat(a[:1], 2 * r, axis=0), a])
+    return correlate1d(padded, kernel, axis=0, mode="nearest")[r: r + a.shape[0]]
+
+
+def _canny(a: np.ndarray, causal: bool) -> np.ndarray:
+    g = _correlate(a, _CANNY_KERNEL, causal)
+    mag = np.abs(g)
+    pad = np.pad(mag, ((1, 1), (0, 0)), mode="edge")
+    prev, nxt = pad[:-2], pad[2:]
+    peak = (mag > prev) & (mag >= nxt)  # on a two-frame plateau keep the first frame
+    out = np.where(peak & (mag >= CANNY_THRESHOLD), g, 0.0)
+    if causal:  # frame t's peak test reads frame t + 1: report it one frame later
+        out = np.concatenate([np.zeros_like(out[:1]), out[:-1]])
+    return out
 
 
 @dataclass(frozen=True)
@@ -151,28 +180,41 @@ def _check_segments(segments, labels, channels) -> tuple[list[np.ndarray], np.nd
     return segs, y.astype(np.int64)
 
 
-def rank_features(segments, labels, channels, *, n_levels: int = 8) -> list[tuple[FeatureSpec, float]]:
+def rank_features(segments, labels, channels, *, n_levels: int = 8, causal: bool = False,
+                  lead_in: int = 0, prefix_taus=None) -> list[tuple[FeatureSpec, float]]:
     """All M x 6 candidates ranked by chi-square against the labels (highest first).
 
-    ``segments``: list of (L_i x M) preprocessed event segments; ``labels``: (n,) class index
-    (0 = keep, 1 = give); ``channels``: the M channel names. See the module docstring.
+    ``segments``: list of (L_i x M) preprocessed event segments, each preceded by ``lead_in``
+    frames of the stream before the event (filter warm-up, never counted); ``labels``: (n,)
+    class index (0 = keep, 1 = give); ``channels``: the M channel names. ``prefix_taus``: rank
+    on the first ``ceil(tau L)`` frames of every event for each tau (what an early prediction
+    sees; issue 11) instead of the whole events. See the module docstring.
     """
+    from ttsnet.encoding import prefix_length  # encoding does not import filters: no cycle
+
     if not isinstance(n_levels, int) or n_levels < 2:
         raise InputError(f"rank_features: n_levels must be an integer >= 2, got {n_levels!r}")
     segs, y = _check_segments(segments, labels, channels)
+    if any(s.shape[0] <= lead_in for s in segs):
+        raise InputError(f"rank_features: every segment needs more than lead_in={lead_in} frames")
+    taus = (1.0,) if prefix_taus is None else tuple(float(t) for t in prefix_taus)
+    cuts = [(i, lead_in + prefix_length(s.shape[0] - lead_in, tau))
+            for tau in taus for i, s in enumerate(segs)]
+    y = np.concatenate([y] * len(taus))
     m = len(channels)
-    lengths = np.array([s.shape[0] for s in segs])
-    event = np.repeat(np.arange(len(segs)), lengths)
+    lengths = np.array([end - lead_in for _, end in cuts])
+    event = np.repeat(np.arange(len(cuts)), lengths)
     weight = np.repeat(1.0 / lengths, lengths)
     scores = np.zeros((m, len(FILTERS)))
     for k, name in enumerate(FILTERS):
-        frames = np.concatenate([apply_filter(s, name) for s in segs])  # (N, M)
+        filtered = [apply_filter(s, name, causal) for s in segs]
+        frames = np.concatenate([filtered[i][lead_in:end] for i, end in cuts])  # (N, M)
         qs = np.quantile(frames, np.linspace(0, 1, n_levels + 1)[1:-1], axis=0)  # (Q-1, M)
         level = np.stack([np.searchsorted(qs[:, j], frames[:, j], side="right")
                           for j in range(m)], axis=1)  # (N, M) in 0..Q-1
         flat = (event[:, None] * m + np.arange(m)[None, :]) * n_levels + level
         hist = np.bincount(flat.ravel(), weights=np.repeat(weight, m),
-                           minlength=len(segs) * m * n_levels).reshape(len(segs), m * n_levels)
+                           minlength=len(cuts) * m * n_levels).reshape(len(cuts), m * n_levels)
         with np.errstate(divide="ignore", invalid="ignore"):
             c2, _ = chi2(hist, y)
         scores[:, k] = np.nan_to_num(c2, nan=0.0).reshape(m, n_levels).sum(axis=1)
@@ -181,11 +223,21 @@ def rank_features(segments, labels, channels, *, n_levels: int = 8) -> list[tupl
     return [(FeatureSpec(c, FILTERS[k]), float(scores[c, k])) for c, k in order]
 
 
-def select_features(segments, labels, channels, m: int = 10, *, n_levels: int = 8) -> list[FeatureSpec]:
-    """The top ``m`` (channel, filter) features by chi-square (paper VI.B: m = 10)."""
-    if not isinstance(m, int) or m < 1:
+def select_features(segments, labels, channels, m: int = 10, *, n_levels: int = 8,
+                    one_per_channel: bool = False, **ranking) -> list[FeatureSpec]:
+    """The top ``m`` (channel, filter) features by chi-square (paper VI.B: m = 10).
+
+    ``one_per_channel``: keep only each channel's best filter (issue 11: the six filters of one
+    channel are strongly correlated, so the top m would otherwise crowd onto few channels).
+    ``ranking``: passed to :func:`rank_features` (``causal``, ``lead_in``, ``prefix_taus``)."""
+    if not isinstance(m, (int, np.integer)) or m < 1:
         raise InputError(f"select_features: m must be a positive integer, got {m!r}")
-    return [spec for spec, _ in rank_features(segments, labels, channels, n_levels=n_levels)[:m]]
+    ranked = rank_features(segments, labels, channels, n_levels=n_levels, **ranking)
+    if one_per_channel:
+        seen: set[int] = set()
+        ranked = [(spec, v) for spec, v in ranked
+                  if spec.channel not in seen and not seen.add(spec.channel)]
+    return [spec for spec, _ in ranked[:m]]
 
 
 def feature_table(ranked: list[tuple[FeatureSpec, float]], channels, m: int | None = 10) -> str:
@@ -198,7 +250,7 @@ def feature_table(ranked: list[tuple[FeatureSpec, float]], channels, m: int | No
     return "\n".join(lines)
 
 
-def extract(segment: np.ndarray, specs: list[FeatureSpec]) -> np.ndarray:
+def extract(segment: np.ndarray, specs: list[FeatureSpec], causal: bool = False) -> np.ndarray:
     """Apply the selected features to one (L x M) segment: (L x len(specs)), in specs order."""
     a, was_1d = _check_signal(segment, "extract")
     if was_1d:
@@ -211,5 +263,5 @@ def extract(segment: np.ndarray, specs: list[FeatureSpec]) -> np.ndarray:
         cols = [specs[i].channel for i in idx]
         if max(cols) >= a.shape[1]:
             raise InputError(f"extract: channel {max(cols)} out of range for {a.shape[1]} channels")
-        out[:, idx] = apply_filter(a[:, cols], name)
+        out[:, idx] = apply_filter(a[:, cols], name, causal)
     return out

@@ -1,31 +1,44 @@
-"""TTSNet as a scikit-learn classifier (paper section V, Fig. 4).
+"""TTSNet as a scikit-learn classifier (paper section V, Fig. 4; issue 11 "early means early").
 
-``fit(X, y)`` takes a list of preprocessed events, each an (L_k frames x M channels) float
-array, and turn labels (1 = give, 0 = keep). Inside:
+``fit(X, y, groups=None)`` takes a list of preprocessed events, each an
+(``lead_in`` + L_k frames x M channels) float array (the first ``lead_in`` frames are the stream
+just before the event, used only to warm the causal filters up), turn labels (1 = give,
+0 = keep) and optionally each event's subject (inner folds hold out whole subjects). Inside:
 
 1. the filter bank and chi-square ranking choose the ``n_features`` best (channel, filter)
-   pairs (:mod:`ttsnet.filters`);
+   pairs (:mod:`ttsnet.filters`), ranked on the training prefixes (``selection_taus``), at most
+   one filter per channel (``one_per_channel``);
 2. each selected feature is quantised onto V levels (:mod:`ttsnet.quantize`) and mapped onto
-   the excitatory neurons of its own network (:mod:`ttsnet.encoding`);
+   the excitatory neurons of its own network (:mod:`ttsnet.encoding`, ``mapping``);
 3. each network of the SNN group learns with STDP from the training events of both classes
-   presented in random repeated order (:mod:`ttsnet.snn`);
-4. the frozen networks' responses are reduced to NHNF descriptors (:mod:`ttsnet.nhnf`),
-   concatenated, standardised and fed to a grid-searched base classifier
-   (:mod:`ttsnet.classifiers`).
+   presented in random repeated order (:mod:`ttsnet.snn`); with ``use_network=False`` (the
+   ``no-snn`` ablation) there is no network and the descriptor counts the input's own stimulus
+   spikes, i.e. a histogram of the levels visited;
+4. the responses are reduced to NHNF descriptors (:mod:`ttsnet.nhnf`, ``nhnf_norm``) and a head
+   (:mod:`ttsnet.heads`) is trained on the descriptors of every training event's first ``tau``
+   for each of ``train_taus``; head parameters, the number of networks used (``feature_counts``)
+   and one decision threshold per training tau are chosen on inner folds (``GroupKFold`` by
+   subject) for the mean give-F1 over ``objective_taus``. ``head="paper"`` is this project's
+   earlier reading instead: a grid-searched ``classifier`` (stratified folds over events),
+   Platt scaling and argmax.
 
 Early prediction from the first fraction ``tau`` of an event has two modes:
 
-- ``"continue"`` (default): only the first ``ceil(tau L)`` frames are fed in and the network
-  keeps running, input-free, for the rest of the T ms window; the descriptor spans [0, T).
-- ``"prefix"``: the full event is simulated and the descriptor is taken over the prefix
-  window [0, 5 ceil(tau L)) ms only, each bin normalised by the window's spike count.
-  The network is causal, so no spike in that window depends on frames after the prefix.
+- ``"prefix"`` (default): the whole event is simulated once and the descriptor is taken over
+  the prefix window [0, 5 ceil(tau L)) ms. The network and (with ``filter_mode="causal"``) the
+  filters are causal, so nothing in that window depends on frames after the prefix, and one
+  simulation serves every tau.
+- ``"continue"``: only the first ``ceil(tau L)`` frames are fed in and the network keeps running,
+  input-free, for the rest of the T ms window; the descriptor spans [0, T).
+
+:data:`PAPER_PARAMS` reproduces the earlier reading (centred filters, random level groups,
+eq. (8) divided by the spike count, RS+FS, full-event training, Platt + argmax).
 """
 
 from __future__ import annotations
 
 import json
-from numbers import Integral
+from numbers import Integral, Real
 from pathlib import Path
 from typing import Sequence
 
@@ -37,38 +50,62 @@ from sklearn.utils.validation import check_is_fitted
 
 from ttsnet import filters
 from ttsnet.classifiers import CLASSIFIERS, best_params, fit_classifier
-from ttsnet.encoding import encode, frames_that_fit, level_neurons, prefix_length
-from ttsnet.estimator_tags import event_list_tags
-from ttsnet.nhnf import AXES, nhnf
+from ttsnet.encoding import MAPPINGS, encode, frames_that_fit, level_neurons, prefix_length
+from ttsnet.errors import InputError
+from ttsnet.heads import GRIDS, HEADS, HeadChoice, fit_head, head_builder, score, select_head, threshold_for
+from ttsnet.nhnf import AXES, NORMS, nhnf
 from ttsnet.quantize import PercentileQuantizer
 from ttsnet.report import jsonable
-from ttsnet.snn import SNNConfig, SpikingNetwork
-from ttsnet.errors import InputError
+from ttsnet.sklearn_api import event_list_tags
+from ttsnet.snn import SNNConfig, SpikeBatch, SpikingNetwork
 
 PARTIAL_MODES = ("continue", "prefix")
-_FORMAT_VERSION = 1
+FILTER_MODES = ("causal", "centred")
+# fractions the head trains on and the features are ranked on: early ones densely, since the
+# early decision is the point, and the full event
+DEFAULT_TRAIN_TAUS = (0.1, 0.2, 0.3, 0.5, 0.7, 1.0)
+OBJECTIVE_TAUS = (0.1, 0.2, 0.3)  # issue 11: inner folds maximise mean give-F1 over these
+_FORMAT_VERSION = 2
+
+# This project's earlier reading of the paper (``ttsnet eval --config paper``).
+PAPER_PARAMS = dict(kernels=("RS", "FS"), mapping="random", nhnf_norm="total", head="paper",
+                    partial_mode="continue", train_taus=None, selection_taus=None,
+                    one_per_channel=False, filter_mode="centred", feature_counts=None, cv=5)
 
 
 class TTSNetClassifier(ClassifierMixin, BaseEstimator):
     """Early turn-taking classifier built on an SNN group.
 
-    Parameters (paper defaults, section V):
+    Parameters (paper defaults, section V, unless issue 11 says otherwise):
         n_features: networks in the SNN group, one per selected feature (m = 10, section VI.B).
         n_levels: quantisation levels V (40, section V.A).
         neurons_per_level: excitatory neurons stimulated per level (5, section V.A).
         n_bins: NHNF histogram bins B (eq. (8); swept in the experiments).
+        bin_counts: candidate B for the inner folds to choose from (None: ``n_bins`` only).
         nhnf_axis: the firing-map axis the NHNF bins, "neuron" or "time" (:mod:`ttsnet.nhnf`).
-        classifier: base classifier name, one of :data:`ttsnet.classifiers.CLASSIFIERS`.
-        kernels: (excitatory, inhibitory) Izhikevich kernels (Table 1), default ("RS", "FS").
+        nhnf_norm: "window" (eq. (8): spikes per ms of the window) or "total".
+        mapping: level-to-neuron mapping, "contiguous" or "random" (:mod:`ttsnet.encoding`).
+        head: decision head, one of :data:`ttsnet.heads.HEADS` or "paper".
+        classifier: base classifier of ``head="paper"``, one of :data:`ttsnet.classifiers.CLASSIFIERS`.
+        kernels: (excitatory, inhibitory) Izhikevich kernels (Table 1); RS-LTS, the pair the paper
+            uses for Figs. 14 and 15.
         n_presentations: STDP training presentations per network (3600 x 250 ms, section V.B.1).
         t_ms: simulation window per input in ms (250).
-        partial_mode: "continue" or "prefix" (see the module docstring).
-        train_taus: if given, partial events at these fractions are added to the training set
-            (the paper trains on full events only, the default ``None``).
+        partial_mode: "prefix" or "continue" (see the module docstring).
+        train_taus: fractions of every training event the head is trained on (None: full events
+            only, the paper).
+        objective_taus: fractions whose mean inner-fold give-F1 selects the head.
+        selection_taus: fractions the chi-square ranking sees (None: full events, the paper).
+        one_per_channel: at most one (the best) filter per channel in the selection.
+        feature_counts: candidate numbers of networks (the best-ranked ones) for the inner folds
+            to choose from (None: all ``n_features``).
+        filter_mode: "causal" (one-sided filters) or "centred" (:mod:`ttsnet.filters`).
+        lead_in: frames of stream history in front of each event of ``X`` (filter warm-up).
+        use_network: False for the no-network ablation (descriptor of the input stimulus).
         feature_specs: fixed features to use instead of the chi-square selection.
-        cv: folds of the base classifier's grid search, on the training data only.
+        cv: inner folds (GroupKFold by subject when ``groups`` are given).
         random_state: seed for every random choice (networks, mapping, presentation order).
-        n_jobs: joblib workers of the grid search.
+        n_jobs: joblib workers of the ``head="paper"`` grid search.
     """
 
     _parameter_constraints: dict = {
@@ -76,13 +113,24 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         "n_levels": [Interval(Integral, 2, None, closed="left")],
         "neurons_per_level": [Interval(Integral, 1, None, closed="left")],
         "n_bins": [Interval(Integral, 1, None, closed="left")],
+        "bin_counts": ["array-like", None],
         "nhnf_axis": [StrOptions(set(AXES))],
+        "nhnf_norm": [StrOptions(set(NORMS))],
+        "mapping": [StrOptions(set(MAPPINGS))],
+        "head": [StrOptions(set(HEADS) | {"paper"})],
         "classifier": [StrOptions(set(CLASSIFIERS))],
         "kernels": [tuple, list],
         "n_presentations": [Interval(Integral, 1, None, closed="left")],
         "t_ms": [Interval(Integral, 1, None, closed="left")],
         "partial_mode": [StrOptions(set(PARTIAL_MODES))],
         "train_taus": ["array-like", None],
+        "objective_taus": ["array-like"],
+        "selection_taus": ["array-like", None],
+        "one_per_channel": ["boolean"],
+        "feature_counts": ["array-like", None],
+        "filter_mode": [StrOptions(set(FILTER_MODES))],
+        "lead_in": [Interval(Integral, 0, None, closed="left")],
+        "use_network": ["boolean"],
         "feature_specs": [list, tuple, None],
         "cv": [Interval(Integral, 2, None, closed="left")],
         "random_state": [Interval(Integral, 0, None, closed="left")],
@@ -90,76 +138,139 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
     }
 
     def __init__(self, n_features: int = 10, n_levels: int = 40, neurons_per_level: int = 5,
-                 n_bins: int = 10, nhnf_axis: str = "neuron", classifier: str = "svm", kernels: tuple[str, str] = ("RS", "FS"),
-                 n_presentations: int = 3600, t_ms: int = 250, partial_mode: str = "continue",
-                 train_taus: Sequence[float] | None = None,
-                 feature_specs: Sequence[filters.FeatureSpec] | None = None, cv: int = 5,
+                 n_bins: int = 10, bin_counts: Sequence[int] | None = None,
+                 nhnf_axis: str = "neuron", nhnf_norm: str = "window",
+                 mapping: str = "contiguous", head: str = "nystroem", classifier: str = "svm",
+                 kernels: tuple[str, str] = ("RS", "LTS"), n_presentations: int = 3600,
+                 t_ms: int = 250, partial_mode: str = "prefix",
+                 train_taus: Sequence[float] | None = DEFAULT_TRAIN_TAUS,
+                 objective_taus: Sequence[float] = OBJECTIVE_TAUS,
+                 selection_taus: Sequence[float] | None = DEFAULT_TRAIN_TAUS,
+                 one_per_channel: bool = True, feature_counts: Sequence[int] | None = None,
+                 filter_mode: str = "causal", lead_in: int = 0, use_network: bool = True,
+                 feature_specs: Sequence[filters.FeatureSpec] | None = None, cv: int = 3,
                  random_state: int = 0, n_jobs: int = 1):
         self.n_features = n_features
         self.n_levels = n_levels
         self.neurons_per_level = neurons_per_level
         self.n_bins = n_bins
+        self.bin_counts = bin_counts
         self.nhnf_axis = nhnf_axis
+        self.nhnf_norm = nhnf_norm
+        self.mapping = mapping
+        self.head = head
         self.classifier = classifier
         self.kernels = kernels
         self.n_presentations = n_presentations
         self.t_ms = t_ms
         self.partial_mode = partial_mode
         self.train_taus = train_taus
+        self.objective_taus = objective_taus
+        self.selection_taus = selection_taus
+        self.one_per_channel = one_per_channel
+        self.feature_counts = feature_counts
+        self.filter_mode = filter_mode
+        self.lead_in = lead_in
+        self.use_network = use_network
         self.feature_specs = feature_specs
         self.cv = cv
         self.random_state = random_state
         self.n_jobs = n_jobs
 
-    # ------------------------------------------------------------------ fitting
     def __sklearn_tags__(self):
         return event_list_tags(super().__sklearn_tags__())
 
+    # ------------------------------------------------------------------ fitting
     @_fit_context(prefer_skip_nested_validation=True)
-    def fit(self, X: Sequence[np.ndarray], y) -> "TTSNetClassifier":
-        """Select features, train the SNN group with STDP, fit the base classifier."""
-        for tau in self.train_taus if self.train_taus is not None else ():
+    def fit(self, X: Sequence[np.ndarray], y, groups=None) -> "TTSNetClassifier":
+        """Select features, train the SNN group with STDP, choose and fit the head.
+        ``groups``: subject id of each event (inner folds hold out whole subjects)."""
+        taus = self._train_taus()
+        for tau in list(taus) + [float(t) for t in self.objective_taus] + list(self.selection_taus or ()):
             prefix_length(1, float(tau))
-        X = check_events(X, None)
+        X = check_events(X, None, self.lead_in)
         y = self._encode_labels(y, len(X))
+        if groups is not None and np.shape(groups) != (len(X),):
+            raise InputError(f"groups must hold one subject id per event ({len(X)}), got shape "
+                             f"{np.shape(groups)}")
         self.n_features_in_ = X[0].shape[1]
+        self._fit_features(X, y)
+        levels = self.quantizer_.transform(self._features(X))
+        self._fit_networks(levels)
+        responses = self._responses(X, taus, self.partial_mode)
+        self.train_labels_ = np.tile(y, len(taus))
+        if self.head == "paper":
+            descriptors = self._descriptors_of(responses, self.n_bins)
+            self.train_descriptors_ = np.concatenate([descriptors[t] for t in taus])
+            self._fit_paper_head(self.train_descriptors_, self.train_labels_)
+            return self
+        build = head_builder(self.head, self.random_state)
+        self.head_choice_ = select_head(
+            build, GRIDS[self.head], self._views(responses), y,
+            None if groups is None else np.asarray(groups), [float(t) for t in self.objective_taus],
+            self.cv, self.random_state)
+        descriptors = self._chosen(self._descriptors_of(responses, self.head_choice_.view["n_bins"]))
+        self.train_descriptors_ = np.concatenate([descriptors[t] for t in taus])
+        self.classifier_ = fit_head(build, self.head_choice_, descriptors, y)
+        return self
+
+    def _train_taus(self) -> list[float]:
+        return sorted({1.0} if self.train_taus is None else {float(t) for t in self.train_taus})
+
+    def _fit_features(self, X: list[np.ndarray], y: np.ndarray) -> None:
         if self.feature_specs is None:
             channels = [f"channel {i}" for i in range(self.n_features_in_)]  # names only label specs
-            self.feature_specs_ = filters.select_features(X, y, channels, m=int(self.n_features))
+            self.feature_specs_ = filters.select_features(
+                X, y, channels, m=int(self.n_features), one_per_channel=bool(self.one_per_channel),
+                causal=self.filter_mode == "causal", lead_in=int(self.lead_in),
+                prefix_taus=self.selection_taus)
         else:
             self.feature_specs_ = list(self.feature_specs)
             for spec in self.feature_specs_:
                 if not 0 <= spec.channel < self.n_features_in_:
                     raise InputError(f"feature spec {spec} names channel {spec.channel}, "
                                      f"events have {self.n_features_in_} channels")
-        features = [filters.extract(x, self.feature_specs_) for x in X]
-        self.quantizer_ = PercentileQuantizer(self.n_levels).fit(features)
-        levels = self.quantizer_.transform(features)
+        self.quantizer_ = PercentileQuantizer(self.n_levels).fit(self._features(X))
 
-        config = SNNConfig(kernels=tuple(self.kernels), t_ms=self.t_ms,
-                           n_presentations=self.n_presentations)
-        self.networks_ = []
-        self.groups_ = []
-        self.training_logs_ = []
+    def _fit_networks(self, levels: list[np.ndarray]) -> None:
+        config = self._snn_config()
+        self.networks_, self.groups_, self.training_logs_ = [], [], []
         for j in range(len(self.feature_specs_)):
             seed = _feature_seed(self.random_state, j)
-            net = SpikingNetwork.build(config, seed=seed)
-            groups = level_neurons(self.n_levels, self.neurons_per_level, net.n_exc, seed)
-            stimuli = [encode(lv[:, j], groups, self.t_ms) for lv in levels]
-            self.training_logs_.append(net.train(stimuli, seed=seed))
-            self.networks_.append(net)
+            groups = level_neurons(self.n_levels, self.neurons_per_level, config.n_exc, seed,
+                                   self.mapping)
             self.groups_.append(groups)
+            if self.use_network:
+                net = SpikingNetwork.build(config, seed=seed)
+                stimuli = [encode(lv[:, j], groups, self.t_ms) for lv in levels]
+                self.training_logs_.append(net.train(stimuli, seed=seed))
+                self.networks_.append(net)
 
-        descriptors, labels = [descriptors_of(*self._simulate(levels), self.n_bins, self.nhnf_axis)], [y]
-        for tau in self.train_taus or ():
-            descriptors.append(self._descriptors(X, float(tau), self.partial_mode))
-            labels.append(y)
-        self._fit_head(np.concatenate(descriptors), np.concatenate(labels))
-        return self
+    def _snn_config(self) -> SNNConfig:
+        return SNNConfig(kernels=tuple(self.kernels), t_ms=self.t_ms,
+                         n_presentations=self.n_presentations)
 
-    def _fit_head(self, descriptors: np.ndarray, labels: np.ndarray) -> None:
-        self.train_descriptors_ = descriptors
-        self.train_labels_ = labels
+    def _views(self, responses: dict) -> list[tuple[dict, dict]]:
+        """Candidate descriptor views for the inner folds: every number of bins in
+        ``bin_counts`` x every number of (best-ranked) networks in ``feature_counts``."""
+        n = len(self.feature_specs_)
+        counts = sorted({min(int(c), n) for c in (self.feature_counts or (n,))})
+        if counts[0] < 1:
+            raise InputError(f"feature_counts must be positive, got {self.feature_counts!r}")
+        views = []
+        for n_bins in sorted({int(b) for b in (self.bin_counts or (self.n_bins,))}):
+            descriptors = self._descriptors_of(responses, n_bins)
+            for c in counts:
+                views.append(({"n_bins": n_bins, "n_networks": c},
+                              {t: d[:, : c * n_bins] for t, d in descriptors.items()}))
+        return views
+
+    def _chosen(self, descriptors: dict) -> dict:
+        """The columns of the chosen view (its bin count is applied by the caller)."""
+        view = self.head_choice_.view
+        return {t: d[:, : view["n_networks"] * view["n_bins"]] for t, d in descriptors.items()}
+
+    def _fit_paper_head(self, descriptors: np.ndarray, labels: np.ndarray) -> None:
         self.scaler_ = StandardScaler().fit(descriptors)
         z = self.scaler_.transform(descriptors)
         self.classifier_params_ = best_params(self.classifier, z, labels, self.random_state,
@@ -167,49 +278,111 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         self.classifier_ = fit_classifier(self.classifier, self.classifier_params_, z, labels,
                                           self.random_state)
 
-    # --------------------------------------------------------------- prediction
+    # --------------------------------------------------------------- responses
+    def _features(self, X: list[np.ndarray]) -> list[np.ndarray]:
+        """The selected filtered features of the events, lead-in dropped after filtering."""
+        causal = self.filter_mode == "causal"
+        return [filters.extract(x, self.feature_specs_, causal)[self.lead_in:] for x in X]
+
     def responses(self, X: Sequence[np.ndarray], tau: float = 1.0,
                   mode: str | None = None) -> tuple[list, np.ndarray]:
         """Spikes of every network for the first ``tau`` of each event, and each event's
-        descriptor window in ms: ``(one SpikeBatch per network, t_end (n_events,))``."""
-        check_is_fitted(self, "networks_")
-        X = check_events(X, self.n_features_in_)
+        descriptor window in ms: ``(one SpikeBatch per network, t_end (n_events,))``.
+        Without a network (``use_network=False``) the "spikes" are the input stimulus."""
+        check_is_fitted(self, "groups_")
+        X = check_events(X, self.n_features_in_, self.lead_in)
+        mode = self._mode(mode)
+        prefix_length(1, tau)  # validates tau
+        return self._responses(X, [float(tau)], mode)[float(tau)]
+
+    def _mode(self, mode: str | None) -> str:
         mode = self.partial_mode if mode is None else mode
         if mode not in PARTIAL_MODES:
             raise InputError(f"mode must be one of {PARTIAL_MODES}, got {mode!r}")
-        prefix_length(1, tau)  # validates tau
-        return self._responses(X, tau, mode)
+        return mode
 
-    def _responses(self, X: list[np.ndarray], tau: float, mode: str) -> tuple[list, np.ndarray]:
+    def _responses(self, X: list[np.ndarray], taus: Sequence[float], mode: str) -> dict:
         if mode == "continue":
-            # the input is the first tau of the event: nothing after it reaches the filters
-            X = [x[: prefix_length(x.shape[0], tau)] for x in X]
-        levels = self.quantizer_.transform([filters.extract(x, self.feature_specs_) for x in X])
-        if mode == "continue":
-            return self._simulate(levels)
-        observed = np.array([prefix_length(min(x.shape[0], self._max_frames), tau) for x in X])
+            out = {}
+            for tau in taus:
+                # the input is the first tau of the event: nothing after it reaches the filters
+                cut = [x[: self.lead_in + prefix_length(x.shape[0] - self.lead_in, tau)] for x in X]
+                out[tau] = self._simulate(self.quantizer_.transform(self._features(cut)))
+            return out
+        levels = self.quantizer_.transform(self._features(X))
         spikes, _ = self._simulate(levels)
-        return spikes, observed * self.neurons_per_level
+        frames = [min(lv.shape[0], self._max_frames) for lv in levels]
+        return {tau: (spikes, np.array([prefix_length(n, tau) for n in frames]) * self.neurons_per_level)
+                for tau in taus}
 
-    def _descriptors(self, X: list[np.ndarray], tau: float, mode: str) -> np.ndarray:
-        return descriptors_of(*self._responses(X, tau, mode), self.n_bins, self.nhnf_axis)
+    def _descriptors_of(self, responses: dict, n_bins: int) -> dict:
+        return {tau: descriptors_of(spikes, t_end, n_bins, self.nhnf_axis, self.nhnf_norm)
+                for tau, (spikes, t_end) in responses.items()}
+
+    def _head_descriptors(self, X: list[np.ndarray], taus: Sequence[float], mode: str) -> dict:
+        """What the fitted head reads: descriptors at the chosen bins and networks."""
+        responses = self._responses(X, taus, mode)
+        if self.head == "paper":
+            return self._descriptors_of(responses, self.n_bins)
+        return self._chosen(self._descriptors_of(responses, self.head_choice_.view["n_bins"]))
 
     def descriptors(self, X: Sequence[np.ndarray], tau: float = 1.0, mode: str | None = None,
                     n_bins: int | None = None) -> np.ndarray:
         """NHNF descriptors (n_events x n_features * n_bins) of the first ``tau`` of each event."""
         spikes, t_end = self.responses(X, tau, mode)
-        return descriptors_of(spikes, t_end, self.n_bins if n_bins is None else n_bins, self.nhnf_axis)
+        return descriptors_of(spikes, t_end, self.n_bins if n_bins is None else n_bins,
+                              self.nhnf_axis, self.nhnf_norm)
+
+    # --------------------------------------------------------------- prediction
+    def decision_at(self, X: Sequence[np.ndarray], taus: Sequence[float],
+                    mode: str | None = None) -> dict[float, np.ndarray]:
+        """``{tau: (n_events,) give score}`` for several fractions (one simulation in "prefix"
+        mode). The score ranks keep (low) to give (high): the head's decision value minus the
+        tau's threshold (give iff > = 0), or, for ``head="paper"``, the Platt p(give) - 0.5."""
+        check_is_fitted(self, "classifier_")
+        X = check_events(X, self.n_features_in_, self.lead_in)
+        taus = [float(t) for t in taus]
+        for tau in taus:
+            prefix_length(1, tau)
+        descriptors = self._head_descriptors(X, taus, self._mode(mode))
+        if self.head == "paper":
+            return {t: self.classifier_.predict_proba(self.scaler_.transform(d))[:, 1] - 0.5
+                    for t, d in descriptors.items()}
+        thresholds = self.head_choice_.thresholds
+        return {t: score(self.classifier_, d) - threshold_for(thresholds, t)
+                for t, d in descriptors.items()}
+
+    def decision_function(self, X: Sequence[np.ndarray], tau: float = 1.0,
+                          mode: str | None = None) -> np.ndarray:
+        """(n_events,) give score of the first ``tau`` of each event (see :meth:`decision_at`)."""
+        return self.decision_at(X, [tau], mode)[float(tau)]
 
     def predict_proba(self, X: Sequence[np.ndarray], tau: float = 1.0,
                       mode: str | None = None) -> np.ndarray:
-        """(n_events x 2) probabilities of keep and give from the first ``tau`` of each event."""
-        z = self.scaler_.transform(self.descriptors(X, tau, mode))
-        return self.classifier_.predict_proba(z)
+        """(n_events x 2) Platt-scaled probabilities of keep and give from the first ``tau`` of
+        each event; only ``head="paper"`` has them (the other heads decide by a threshold
+        chosen on inner folds, see :meth:`decision_function`)."""
+        check_is_fitted(self, "classifier_")
+        X = check_events(X, self.n_features_in_, self.lead_in)
+        if self.head != "paper":
+            raise InputError(f"head {self.head!r} gives no probabilities (it ranks by a "
+                             "thresholded score): use decision_function or predict")
+        d = self._head_descriptors(X, [float(tau)], self._mode(mode))[float(tau)]
+        return self.classifier_.predict_proba(self.scaler_.transform(d))
+
+    def predict_at_taus(self, X: Sequence[np.ndarray], taus: Sequence[float],
+                        mode: str | None = None) -> dict[float, np.ndarray]:
+        """``{tau: predicted labels}`` (in the encoding of ``y`` given to ``fit``)."""
+        return {t: self._label(s) for t, s in self.decision_at(X, taus, mode).items()}
 
     def predict(self, X: Sequence[np.ndarray], tau: float = 1.0, mode: str | None = None) -> np.ndarray:
         """Predicted labels (in the encoding of ``y`` given to ``fit``)."""
-        proba = self.predict_proba(X, tau, mode)
-        return self.classes_[np.argmax(proba, axis=1)]
+        return self._label(self.decision_function(X, tau, mode))
+
+    def _label(self, score: np.ndarray) -> np.ndarray:
+        # paper head: argmax of Platt probabilities, a tie (p = 0.5) to class 0 as argmax does
+        give = score > 0 if self.head == "paper" else score >= 0
+        return self.classes_[give.astype(np.int64)]
 
     @property
     def _max_frames(self) -> int:
@@ -218,8 +391,12 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
     def _simulate(self, levels: list[np.ndarray]) -> tuple[list, np.ndarray]:
         """Each network's response to its feature's level sequences, over the full T window."""
         spikes = []
-        for j, (net, groups) in enumerate(zip(self.networks_, self.groups_)):
-            spikes.append(net.simulate([encode(lv[:, j], groups, self.t_ms) for lv in levels]))
+        for j, groups in enumerate(self.groups_):
+            stimuli = [encode(lv[:, j], groups, self.t_ms) for lv in levels]
+            if self.use_network:
+                spikes.append(self.networks_[j].simulate(stimuli))
+            else:
+                spikes.append(stimulus_batch(stimuli, self._snn_config()))
         return spikes, np.full(len(levels), self.t_ms)
 
     # ------------------------------------------------------------------ helpers
@@ -232,15 +409,32 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
             raise InputError(f"training needs exactly two classes (keep and give), got {self.classes_.tolist()}")
         return encoded.astype(np.int64)
 
+    def fit_report(self) -> dict:
+        """What the inner folds chose (JSON-able), for the evaluation's results."""
+        check_is_fitted(self, "classifier_")
+        report = {"features": [[s.channel, s.filter] for s in self.feature_specs_]}
+        if self.head == "paper":
+            report["classifier_params"] = jsonable(self.classifier_params_)
+        else:
+            c = self.head_choice_
+            report.update(head_params=jsonable(c.params), view=jsonable(c.view),
+                          inner_f1=c.inner_f1,
+                          thresholds={f"{t:.2f}": float(v) for t, v in c.thresholds.items()})
+        return report
+
     # -------------------------------------------------------------- persistence
     def save(self, directory: str | Path) -> None:
         """Write the fitted model as JSON + .npz files (no pickle) into ``directory``."""
-        check_is_fitted(self, "networks_")
+        check_is_fitted(self, "classifier_")
         directory = Path(directory)
         directory.mkdir(parents=True, exist_ok=True)
         params = self.get_params()
-        params["kernels"] = list(self.kernels)
-        params["train_taus"] = None if self.train_taus is None else [float(t) for t in self.train_taus]
+        for name in ("kernels", "objective_taus"):
+            params[name] = [v if isinstance(v, str) else float(v) for v in params[name]]
+        for name in ("train_taus", "selection_taus"):
+            params[name] = None if params[name] is None else [float(t) for t in params[name]]
+        for name in ("feature_counts", "bin_counts"):
+            params[name] = None if params[name] is None else [int(c) for c in params[name]]
         params["feature_specs"] = None if self.feature_specs is None else [
             [s.channel, s.filter] for s in self.feature_specs]
         meta = {
@@ -249,8 +443,14 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
             "n_features_in": int(self.n_features_in_),
             "classes": self.classes_.tolist(),
             "feature_specs": [[s.channel, s.filter] for s in self.feature_specs_],
-            "classifier_params": jsonable(self.classifier_params_),
         }
+        if self.head == "paper":
+            meta["classifier_params"] = jsonable(self.classifier_params_)
+        else:
+            c = self.head_choice_
+            meta["head_choice"] = {"params": jsonable(c.params), "view": jsonable(c.view),
+                                   "inner_f1": c.inner_f1,
+                                   "thresholds": [[t, v] for t, v in c.thresholds.items()]}
         (directory / "model.json").write_text(json.dumps(meta, indent=2))
         np.savez(directory / "head.npz", low=self.quantizer_.low_, high=self.quantizer_.high_,
                  groups=np.stack(self.groups_), descriptors=self.train_descriptors_,
@@ -262,8 +462,8 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
     def load(cls, directory: str | Path) -> "TTSNetClassifier":
         """Read a model written by :meth:`save`; its predictions equal the saved model's.
 
-        The base classifier is refitted on the stored training descriptors with the stored
-        parameters and seed, which reproduces it exactly without serialising estimator objects.
+        The head is refitted on the stored training descriptors with the stored parameters and
+        seed, which reproduces it exactly without serialising estimator objects.
         """
         directory = Path(directory)
         meta_path = directory / "model.json"
@@ -275,6 +475,11 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
                              f"expected {_FORMAT_VERSION}")
         params = dict(meta["params"])
         params["kernels"] = tuple(params["kernels"])
+        params["objective_taus"] = tuple(params["objective_taus"])
+        for name in ("train_taus", "selection_taus"):
+            params[name] = None if params[name] is None else tuple(params[name])
+        for name in ("feature_counts", "bin_counts"):
+            params[name] = None if params[name] is None else tuple(params[name])
         if params["feature_specs"] is not None:
             params["feature_specs"] = [filters.FeatureSpec(c, f) for c, f in params["feature_specs"]]
         model = cls(**params)
@@ -288,29 +493,52 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
             model.groups_ = list(head["groups"])
             descriptors, labels = head["descriptors"], head["labels"]
         model.networks_ = [SpikingNetwork.load(directory / f"network_{j:02d}.npz")
-                           for j in range(len(model.feature_specs_))]
+                           for j in range(len(model.feature_specs_))] if model.use_network else []
         model.training_logs_ = []
         model.train_descriptors_, model.train_labels_ = descriptors, labels
-        model.scaler_ = StandardScaler().fit(descriptors)
-        model.classifier_params_ = meta["classifier_params"]
-        model.classifier_ = fit_classifier(model.classifier, model.classifier_params_,
-                                           model.scaler_.transform(descriptors), labels,
-                                           model.random_state)
+        if model.head == "paper":
+            model.scaler_ = StandardScaler().fit(descriptors)
+            model.classifier_params_ = meta["classifier_params"]
+            model.classifier_ = fit_classifier(model.classifier, model.classifier_params_,
+                                               model.scaler_.transform(descriptors), labels,
+                                               model.random_state)
+        else:
+            c = meta["head_choice"]
+            model.head_choice_ = HeadChoice(c["params"], c["view"],
+                                            {float(t): float(v) for t, v in c["thresholds"]},
+                                            c["inner_f1"], [])
+            taus = model._train_taus()
+            n = descriptors.shape[0] // len(taus)
+            per_tau = {t: descriptors[k * n:(k + 1) * n] for k, t in enumerate(taus)}
+            model.classifier_ = fit_head(head_builder(model.head, model.random_state),
+                                         model.head_choice_, per_tau, labels[:n])
         return model
+
+
+def stimulus_batch(stimuli: Sequence[np.ndarray], config: SNNConfig) -> SpikeBatch:
+    """The stimulus itself as a :class:`SpikeBatch` (one "spike" per stimulated (ms, neuron)),
+    binned by the NHNF exactly like a network's response: the no-network ablation."""
+    counts = np.array([s.shape[0] for s in stimuli], np.int64)
+    offsets = np.zeros(len(stimuli) + 1, np.int64)
+    offsets[1:] = np.cumsum(counts)
+    rows = np.concatenate(stimuli) if stimuli else np.zeros((0, 2), np.int32)
+    return SpikeBatch(offsets, rows[:, 0].astype(np.int32), rows[:, 1].astype(np.int32),
+                      config.n_exc + config.n_inh, config.t_ms)
 
 
 def _feature_seed(random_state: int, j: int) -> int:
     return int(np.random.SeedSequence([int(random_state), j]).generate_state(1)[0])
 
 
-def descriptors_of(spikes: list, t_end: np.ndarray, n_bins: int, axis: str = "neuron") -> np.ndarray:
+def descriptors_of(spikes: list, t_end: np.ndarray, n_bins: int, axis: str = "neuron",
+                   norm: str = "total") -> np.ndarray:
     """Concatenated NHNF descriptors of the networks' responses (see :meth:`responses`)."""
-    return np.concatenate([nhnf(batch, t_end, n_bins, axis) for batch in spikes], axis=1)
+    return np.concatenate([nhnf(batch, t_end, n_bins, axis, norm) for batch in spikes], axis=1)
 
 
-def check_events(X, n_channels: int | None) -> list[np.ndarray]:
-    """Validate a list of (frames x channels) events: non-empty, finite, one channel count
-    (``n_channels`` when given); returns them as float64 arrays."""
+def check_events(X, n_channels: int | None, lead_in: int = 0) -> list[np.ndarray]:
+    """Validate a list of (frames x channels) events: non-empty (more than ``lead_in`` frames),
+    finite, one channel count (``n_channels`` when given); returns them as float64 arrays."""
     if isinstance(X, np.ndarray) and X.ndim == 2:
         raise InputError("X must be a list of (frames x channels) events, got one 2-D array")
     try:
@@ -322,8 +550,9 @@ def check_events(X, n_channels: int | None) -> list[np.ndarray]:
     events = []
     for k, x in enumerate(X):
         x = np.asarray(x, dtype=np.float64)
-        if x.ndim != 2 or x.shape[0] == 0:
-            raise InputError(f"event {k}: expected a non-empty (frames x channels) array, got shape {x.shape}")
+        if x.ndim != 2 or x.shape[0] <= lead_in:
+            raise InputError(f"event {k}: expected a non-empty (frames x channels) array"
+                             f"{f' after {lead_in} lead-in frames' if lead_in else ''}, got shape {x.shape}")
         if not np.all(np.isfinite(x)):
             raise InputError(f"event {k}: contains NaN or infinite values; preprocess (fill dropouts) first")
         expected = n_channels if n_channels is not None else events[0].shape[1] if events else x.shape[1]

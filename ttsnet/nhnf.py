@@ -1,8 +1,16 @@
 """NHNF: the normalised histogram of neuron firing (paper eq. (8)).
 
 A network's response to one input is its firing map F (N neurons x T ms, eq. (7)). The NHNF
-cuts one axis of F into B equal bins and gives the fraction of the window's spikes in each bin,
-so a descriptor sums to 1 (all zeros when the network stayed silent):
+cuts one axis of F into B equal bins and counts the window's spikes in each bin, normalised
+(``norm``):
+
+- ``norm="window"`` (eq. (8) as the paper writes it; issue 11): each count divided by the
+  window length T_end in ms, i.e. spikes per ms. Firing intensity is kept, and windows of
+  different length (prefixes) are comparable.
+- ``norm="total"`` (this project's earlier reading): divided by the window's total spike count,
+  so a descriptor sums to 1 (all zeros when the network stayed silent) and intensity is lost.
+
+Axes:
 
 - ``axis="neuron"`` (default): bin b holds neurons ``[b N / B, (b + 1) N / B)``;
   ``h_b = sum_{n in bin b} sum_{t < T_end} F[n, t] / sum_n sum_{t < T_end} F[n, t]``.
@@ -10,6 +18,8 @@ so a descriptor sums to 1 (all zeros when the network stayed silent):
   input visited and which recurrent assemblies STDP built around them.
 - ``axis="time"``: bin b holds milliseconds ``[b T_end / B, (b + 1) T_end / B)``;
   this keeps *when* the population responded and discards which neuron fired.
+
+(The formulas above show ``norm="total"``; with ``norm="window"`` the denominator is T_end.)
 
 The paper names the descriptor without fixing the axis in the text we follow; both are offered
 and compared by ``benchmarks/ttsnet_experiments.py`` (``--only bins``). Descriptors of the M
@@ -23,13 +33,15 @@ from numba import njit
 from ttsnet.errors import InputError
 
 AXES = ("neuron", "time")
+NORMS = ("window", "total")
 
 
 @njit(cache=True)
 def nhnf_csr(offsets: np.ndarray, times: np.ndarray, neurons: np.ndarray, t_end: np.ndarray,
-             n_bins: int, n_neurons: int, by_time: bool) -> np.ndarray:
+             n_bins: int, n_neurons: int, by_time: bool, by_window: bool = False) -> np.ndarray:
     """Descriptors of a batch in compressed form: spikes of input i are
-    ``times[offsets[i]:offsets[i+1]]`` (ms) and ``neurons[...]``; ``t_end[i]`` is its window (ms)."""
+    ``times[offsets[i]:offsets[i+1]]`` (ms) and ``neurons[...]``; ``t_end[i]`` is its window (ms).
+    ``by_window``: divide by the window length, else by the window's spike count."""
     n_inputs = offsets.shape[0] - 1
     out = np.zeros((n_inputs, n_bins))
     for i in range(n_inputs):
@@ -43,24 +55,29 @@ def nhnf_csr(offsets: np.ndarray, times: np.ndarray, neurons: np.ndarray, t_end:
                 else:
                     out[i, (neurons[s] * n_bins) // n_neurons] += 1.0
                 total += 1
-        if total > 0:
+        if by_window:
+            out[i] /= end
+        elif total > 0:
             out[i] /= total
     return out
 
 
-def nhnf(batch, t_end, n_bins: int, axis: str = "neuron") -> np.ndarray:
+def nhnf(batch, t_end, n_bins: int, axis: str = "neuron", norm: str = "total") -> np.ndarray:
     """NHNF descriptors (n_inputs x n_bins) of a :class:`ttsnet.snn.SpikeBatch`.
 
     ``t_end`` is one window length in ms or one per input: spikes at or after it are ignored.
+    ``norm``: "window" (spikes per ms of the window) or "total" (fractions of the window's spikes).
     """
     if not isinstance(n_bins, (int, np.integer)) or n_bins < 1:
         raise InputError(f"n_bins must be a positive integer, got {n_bins!r}")
     if axis not in AXES:
         raise InputError(f"axis must be one of {AXES}, got {axis!r}")
+    if norm not in NORMS:
+        raise InputError(f"norm must be one of {NORMS}, got {norm!r}")
     n_inputs = len(batch)
     t_end = np.broadcast_to(np.asarray(t_end, dtype=np.int64), (n_inputs,)).copy()
     if np.any(t_end < 1):
         raise InputError("every window length t_end must be at least 1 ms")
     return nhnf_csr(np.asarray(batch.offsets, np.int64), np.asarray(batch.times, np.int64),
                     np.asarray(batch.neurons, np.int64), t_end, int(n_bins), int(batch.n_neurons),
-                    axis == "time")
+                    axis == "time", norm == "window")

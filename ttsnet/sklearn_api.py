@@ -29,14 +29,15 @@ def event_list_tags(tags: Tags) -> Tags:
 
 
 def check_frames(estimator, X, *, reset: bool, allow_nan: bool) -> tuple[list[np.ndarray], bool]:
-    """Validate ``X`` (one (L, M) array or a list/tuple of them) as float64 frames.
+    """Validate ``X`` (one (L, M) array-like or a list/tuple of (L, M) arrays) as float64 frames.
 
     Returns ``(arrays, single)``, ``single`` telling whether ``X`` was one array (so the
     transform returns one). With ``reset`` the channel count is stored as
     ``estimator.n_features_in_``; without it, it must match. NaN is allowed only with
     ``allow_nan`` (a dropout); inf never."""
     name = type(estimator).__name__
-    if not isinstance(X, (list, tuple)):
+    # a list of rows (numbers) is one 2-D array-like; a list of 2-D arrays is many recordings
+    if not isinstance(X, (list, tuple)) or (X and np.ndim(X[0]) != 2):
         a = validate_data(estimator, X, reset=reset, dtype=np.float64,
                           ensure_all_finite="allow-nan")
         _check_nan(a, allow_nan, f"{name}: input")

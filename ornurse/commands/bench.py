@@ -5,9 +5,6 @@ Each writes its JSON, markdown and figures into ``--out`` (default benchmarks/re
 
 from __future__ import annotations
 
-import argparse
-import json
-import sys
 from pathlib import Path
 
 from ornurse.commands import help_text, writable_dir
@@ -30,95 +27,72 @@ def register(subparsers) -> None:
                    help="2 subjects, 6 requests each, 300 presentations, 6 networks")
     e.add_argument("--out", type=writable_dir, default=RESULTS, help="directory for efficiency.{json,md,png}")
     e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--jobs", type=int, default=2, help="held-out subjects in parallel (-1: every core)")
+    e.add_argument("--no-cache", action="store_true", help="train every fold's models afresh")
     e.set_defaults(func=run_efficiency_command)
-    for experiment in EXPERIMENTS.values():
-        x = sub.add_parser(experiment.name, help=experiment.summary,
-                           description=help_text(experiment.load().__doc__))
-        add_config_arguments(x, experiment.config)
+    for exp in EXPERIMENTS.values():
+        x = sub.add_parser(exp.name, help=exp.summary, description=help_text(exp.load().__doc__ or ""))
+        add_config_arguments(x, exp.config)
         x.add_argument("--out", type=writable_dir, default=RESULTS,
-                       help=f"directory for the results (default {RESULTS})")
-        x.set_defaults(func=run_experiment_command, prog=f"ornurse bench {experiment.name}")
+                       help=f"directory for {exp.name}'s JSON, markdown and figures")
+        x.set_defaults(func=run_experiment, experiment=exp.name)
 
 
-def run_experiment_command(args) -> int:
-    """Run one registered experiment, write its files, print its markdown table."""
-    experiment = EXPERIMENTS[args.bench]
-    config = config_from_args(experiment.config, args)
-    results = experiment.run(config)
-    results["command"] = command_line(args.prog, config)
-    paths = experiment.write(results, args.out)
-    for path in paths:
-        if path.suffix == ".md":
-            print(path.read_text())
-    print("wrote " + ", ".join(str(p) for p in paths))
+def run_experiment(args) -> int:
+    """Run one registered experiment and write its results (the command that reproduces it
+    goes into the results as ``command``)."""
+    exp = EXPERIMENTS[args.experiment]
+    config = config_from_args(exp.config, args)
+    results = exp.run(config)
+    command = command_line(f"python benchmarks/{exp.name}.py", config)
+    if str(args.out) != str(RESULTS):
+        command += f" --out {args.out}"
+    results["command"] = command
+    for path in exp.write(results, args.out):
+        print(path)
     return 0
 
 
-def script_main(name: str, argv: list[str] | None = None) -> int:
-    """``benchmarks/<name>.py``: the same command, its results recorded under the script's name."""
-    from ornurse.cli import build_parser
-
-    from ttsnet.errors import OrnurseError
-
-    args = build_parser().parse_args(["bench", name, *(sys.argv[1:] if argv is None else argv)])
-    args.prog = f"python benchmarks/{name}.py"
-    try:
-        return int(args.func(args) or 0)
-    except OrnurseError as exc:
-        print(f"benchmarks/{name}.py: error: {exc}", file=sys.stderr)
-        return 2
+def efficiency_command(args) -> str:
+    """The command line that reproduces this run (from the parsed options, not sys.argv)."""
+    parts = ["python benchmarks/efficiency.py"]
+    if args.quick:
+        parts.append("--quick")
+    for flag, value, default in (("--subjects", args.subjects, None), ("--trial", args.trial, 1),
+                                 ("--presentations", args.presentations, 3600),
+                                 ("--max-requests", args.max_requests, None), ("--seed", args.seed, 0),
+                                 ("--jobs", args.jobs, 2)):
+        if value != default:
+            parts.append(f"{flag} {value}")
+    if str(args.out) != str(RESULTS):
+        parts.append(f"--out {args.out}")
+    return " ".join(parts)
 
 
 def run_efficiency_command(args) -> int:
-    from ornurse.experiments.efficiency import EfficiencyConfig, format_table, run_efficiency
+    from ornurse.experiments.efficiency import EfficiencyConfig, run_efficiency, write_efficiency
 
     options = dict(trial=args.trial, n_presentations=args.presentations,
-                   max_requests=args.max_requests, seed=args.seed)
+                   max_requests=args.max_requests, seed=args.seed, n_jobs=args.jobs)
     if args.quick:
         options.update(subjects=("S01", "S02"), max_requests=6, n_presentations=300, n_features=6)
     if args.subjects:
         options["subjects"] = tuple(s.strip() for s in args.subjects.split(",") if s.strip())
-    config = EfficiencyConfig(**options)
-    results, episodes = run_efficiency(config=config, progress=True)
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "efficiency.json").write_text(json.dumps(results, indent=2))
-    command = "python benchmarks/efficiency.py" + ("".join(f" {a}" for a in sys.argv[3:]) if sys.argv[1:2] == ["bench"] else "")
-    table = format_table(results)
-    subjects = sorted({e.subject for e in episodes})
-    text = (f"Produced by `{command}` in {results['runtime_s']:.0f} s: {len(subjects)} held-out "
-            f"subjects, trial {config.trial}"
-            + (f", first {config.max_requests} requests" if config.max_requests else ", whole procedures")
-            + f", streaming TTSNet {config.n_features} networks x {config.n_presentations} presentations, "
-              "trained without the held-out subject.\n\n" + table + "\n")
-    (args.out / "efficiency.md").write_text(text)
-    plot(results, args.out / "efficiency.png")
-    print(text)
+    if args.no_cache:
+        options["cache_dir"] = None
+    results = run_efficiency(EfficiencyConfig(**options), progress=True)
+    print(write_efficiency(results, args.out, efficiency_command(args)))
     return 0
-
-
-def plot(results: dict, path: Path) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    names = list(results["policies"])
-    idle = [[e["per_request_idle_s"] for e in results["episodes"] if e["policy"] == n] for n in names]
-    idle = [np.concatenate(x) if x else np.zeros(0) for x in idle]
-    fig, ax = plt.subplots(figsize=(7, 4))
-    ax.boxplot(idle, showmeans=True)
-    ax.set_xticks(range(1, len(names) + 1), names)
-    for label, value in results["anchors_s"].items():
-        if "mean surgeon wait" in label:
-            ax.axhline(value, color="grey", ls="--", lw=1, label=f"human scrub technician {value:.2f} s")
-    ax.set_ylabel("surgeon idle time per request (s)")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def main(argv: list[str] | None = None) -> int:
     from ornurse.cli import main as cli_main
 
     return cli_main(["bench", *(argv or [])])
+
+
+def script_main(name: str, argv: list[str] | None = None) -> int:
+    """``benchmarks/NAME.py``: the same as ``ornurse bench NAME`` with the script's arguments."""
+    import sys
+
+    return main([name, *(sys.argv[1:] if argv is None else argv)])

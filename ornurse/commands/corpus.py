@@ -28,6 +28,9 @@ def register(subparsers) -> None:
     check = sub.add_parser("check", help="validate a corpus and print its statistics")
     check.add_argument("dir", type=Path, metavar="DIR")
     check.add_argument("--json", action="store_true", help="print the statistics as JSON")
+    check.add_argument("--events-only", action="store_true",
+                       help="check meta.json and events.csv alone, as next-instrument prediction "
+                            "reads them (every subject needs an instrument request)")
     check.set_defaults(func=_check)
 
     plot = sub.add_parser("plot", help="draw the channels of one trial with its events shaded")
@@ -60,7 +63,11 @@ def _make(args: argparse.Namespace) -> int:
 
 
 def _check(args: argparse.Namespace) -> int:
-    corpus = load_corpus(args.dir)
+    corpus = load_corpus(args.dir, signals=not args.events_only)
+    if args.events_only:
+        from ttsnet.next_instrument import check_requests
+
+        check_requests(corpus)
     stats = corpus.statistics()
     if args.json:
         print(json.dumps(stats, indent=1))

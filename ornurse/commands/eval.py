@@ -23,6 +23,11 @@ def register(subparsers) -> None:
                    help="Dask scheduler address (default: start a LocalCluster)")
     p.add_argument("--quick", action="store_true",
                    help="3 folds, 150 STDP presentations, 6 networks: a smoke run in under a minute")
+    p.add_argument("--config", choices=("default", "paper"), default="default",
+                   help="default: causal, prefix-trained TTSNet chosen on inner folds (issue 11); "
+                        "paper: this project's earlier reading (full-event training, Platt + argmax)")
+    p.add_argument("--head", choices=("nystroem", "linear", "rbf-svm"), default="nystroem",
+                   help="TTSNet's decision head in the default configuration (default nystroem)")
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=run)
 
@@ -31,7 +36,10 @@ def run(args) -> int:
     from ttsnet.corpus import load_corpus
     from ttsnet.evaluate import DEFAULT_TAUS, EvalConfig, evaluate
 
-    options = dict(methods=args.methods, taus=args.taus or DEFAULT_TAUS, seed=args.seed)
+    options = dict(methods=args.methods, taus=args.taus or DEFAULT_TAUS, seed=args.seed,
+                   head=args.head)
+    if args.config == "paper":
+        options.update(reading="paper", kernels=EvalConfig.paper_config().kernels)
     config = EvalConfig.quick_config(**options) if args.quick else EvalConfig(**options)
     corpus = load_corpus(args.corpus)
     results = evaluate(corpus, config, n_jobs=args.jobs, backend=args.backend,
@@ -44,7 +52,23 @@ def run(args) -> int:
 
 
 def format_table(results: dict) -> str:
-    """A markdown table of mean F1 per tau and AUC, one row per method."""
+    """Markdown tables: mean F1 per tau and AUC, and mean ROC AUC / give rate, per method."""
     from ttsnet.report import f1_table
 
-    return f1_table(results["methods"], paper=None)
+    return f1_table(results["methods"], paper=None) + "\n\n" + rate_table(results["methods"])
+
+
+def rate_table(methods: dict) -> str:
+    """Mean ROC AUC and give rate per tau, one row per method ("-" where a method has no score)."""
+    first = next(iter(methods.values()))
+    keys = list(first["f1"])
+    lines = ["| method | " + " | ".join(f"ROC@{k} | give@{k}" for k in keys) + " |",
+             "|---|" + "---|" * (2 * len(keys))]
+    for name, m in methods.items():
+        cells = []
+        for k in keys:
+            roc = m.get("roc_auc", {}).get(k)
+            cells.append("-" if roc is None else f"{roc:.3f}")
+            cells.append(f"{m['give_rate'][k]:.2f}" if "give_rate" in m else "-")
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)

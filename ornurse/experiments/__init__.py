@@ -48,4 +48,6 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
                "synthetic surgeon difficulty, calibrated with simple baselines only"),
     Experiment("streaming", "ornurse.experiments.streaming",
                "streaming TTSNet: per-frame latency, memory, detection"),
+    Experiment("table3", "ornurse.experiments.table3",
+               "next-instrument prediction: Table 3, the robot's model, the Bayes limit"),
 )}

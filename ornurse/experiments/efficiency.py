@@ -1,42 +1,67 @@
 """The efficiency experiment: every policy on the same procedures, physics and motion included.
 
-Each subject is held out in turn: the streaming TTSNet and the next-instrument HMM are trained on
-the other subjects' recordings only, then every policy runs the held-out subject's procedure in
-``ornurse/ScrubNurse-v0``. Measured per policy (issue: policies, section 3): surgeon idle time per
-request (mean and spread), total procedure time, wrong deliveries, false starts, robot idle time,
-and Hoffman's fluency measures:
+Each subject is held out in turn (:func:`ttsnet.loso.run_folds`, folds in parallel with
+``n_jobs``): the streaming TTSNet and the next-instrument model are trained on the other
+subjects' recordings only (cached on disk, keyed by the corpus and the model settings, so a
+rerun trains nothing), the proactive policy's thresholds are chosen on inner folds of those
+training subjects (:func:`tune_thresholds`), then every policy runs the held-out subject's
+procedure in ``ornurse/ScrubNurse-v0``. Measured per policy (issue: policies, section 3; issue
+13): surgeon idle time per request from the request's end (mean, sd, median) and from its start,
+total procedure time, wrong deliveries, false starts, questions asked, robot idle time, robot
+contacts with the room, surgeon or patient, the peak tool speed within 10 cm of the surgeon's
+hand, and Hoffman's fluency measures:
 
 - concurrent activity: the fraction of the procedure in which the surgeon works (operates or
-  requests, not waiting) while the robot moves (any phase but idle or ready);
+  requests, not waiting) while the robot moves (any phase but idle, ready or staged);
 - functional delay: per request, the time from the end of the request to the instrument in the
   surgeon's hand (negative when the robot was early); the surgeon's idle time is its positive part.
 
 The ground truth in ``info["oracle"]`` is read here for measuring and by the oracle policy only.
+Entry points: :func:`run_efficiency` (config -> results dict) and :func:`write_efficiency`
+(results -> efficiency.{json,md,png}); ``benchmarks/efficiency.py`` and ``ornurse bench
+efficiency`` are front ends over them.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import time
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 from typing import Callable, Sequence
 
 import numpy as np
 
-from controllers.policies import OraclePolicy, ProactiveConfig, ProactivePolicy, ReactivePolicy
+from controllers.handover import WAITING_PHASES, PHASE_NAMES
+from controllers.policies import (
+    OraclePolicy,
+    ProactiveConfig,
+    ProactivePolicy,
+    ProactiveV0Config,
+    ProactiveV0Policy,
+    ReactivePolicy,
+)
+from controllers.turn import LazyTurn
 from or_env.channels import RATE_HZ
 from or_env.env import EnvConfig, ScrubNurseEnv
 from or_env.surgeon import SurgeonConfig, SyntheticSurgeon
 from ttsnet.corpus import Corpus
+from ttsnet.errors import ConfigError
+from ttsnet.loso import run_folds
 from ttsnet.next_instrument import NextInstrumentPredictor
 from ttsnet.streaming import StreamingConfig, StreamingPredictor
-from ttsnet.errors import ConfigError
 
-POLICIES = ("reactive", "proactive", "when-only", "what-only", "oracle")
+POLICIES = ("reactive", "reactive-home", "proactive", "stage-only", "what-only", "when-only",
+            "proactive-v0", "oracle")
 # Anchors printed beside the results (shared/notes/robot-anchors.md).
 ANCHORS = {
     "human scrub technician, mean surgeon wait per exchange (time study, laparoscopic cases)": 1.30,
     "Gestonurse (gesture-driven robotic nurse): slower than a human nurse by": 0.83,
 }
+_WAITING = tuple(PHASE_NAMES[p] for p in WAITING_PHASES)
+# Bumped when the cached models' meaning changes without their settings changing.
+_CACHE_VERSION = 1
 
 
 @dataclass(frozen=True)
@@ -51,12 +76,19 @@ class EfficiencyConfig:
     # The streaming TTSNet's head: a random forest (pilot on S02: window AUC 0.70 vs 0.62 for the
     # SVM), since it is trained for the streaming use, not the paper's event protocol.
     classifier: str = "random_forest"
+    head: str = "paper"  # TTSNetClassifier's head: "paper" (the classifier above, Platt-scaled p)
     policies: tuple[str, ...] = POLICIES
     surgeon: SurgeonConfig = field(default_factory=SurgeonConfig)
     streaming: StreamingConfig = field(default_factory=StreamingConfig)
     proactive: ProactiveConfig = field(default_factory=ProactiveConfig)
-    recognition_latency_s: float = 0.5
-    oracle_lead_s: float = 5.0
+    proactive_v0: ProactiveV0Config = field(default_factory=ProactiveV0Config)
+    # Wrong deliveries the early presentations may cost, per request, on the inner folds (the
+    # issue's target is <= 3 % in all): presenting at once, and on TTSNet's signal.
+    wrong_budget_now: float = 0.01
+    wrong_budget_when: float = 0.02
+    oracle_lead_s: float = 1.0
+    n_jobs: int = 1  # held-out subjects run in parallel (joblib's convention)
+    cache_dir: str | None = "out/cache/efficiency"  # trained fold models; None: no cache
     seed: int = 0
 
     def __post_init__(self):
@@ -65,6 +97,9 @@ class EfficiencyConfig:
             raise ConfigError(f"policies: unknown {sorted(unknown)}; known: {POLICIES}")
         if self.max_requests is not None and self.max_requests < 1:
             raise ConfigError(f"max_requests must be >= 1 or None, got {self.max_requests}")
+        if not 0.0 <= self.wrong_budget_now <= self.wrong_budget_when <= 1.0:
+            raise ConfigError("0 <= wrong_budget_now <= wrong_budget_when <= 1 is required, got "
+                              f"{self.wrong_budget_now}, {self.wrong_budget_when}")
 
 
 def subset(corpus: Corpus, subjects: Sequence[str]) -> Corpus:
@@ -75,23 +110,109 @@ def subset(corpus: Corpus, subjects: Sequence[str]) -> Corpus:
                   {k: r for k, r in corpus.recordings.items() if k[0] in keep})
 
 
-def train_models(corpus: Corpus, held_out: str, config: EfficiencyConfig):
-    """Streaming TTSNet and next-instrument HMM from every subject but ``held_out``."""
+def fingerprint(corpus: Corpus) -> str:
+    """A digest of the corpus's content (events and signals), for cache keys."""
+    h = hashlib.sha256(json.dumps([corpus.rate_hz, list(corpus.channels), list(corpus.instruments)]).encode())
+    for e in sorted(corpus.events, key=lambda e: (e.subject, e.trial, e.start)):
+        h.update(repr((e.subject, e.trial, e.start, e.end, e.label, e.instrument)).encode())
+    for key in sorted(corpus.recordings):
+        h.update(repr(key).encode())
+        h.update(np.ascontiguousarray(corpus.recordings[key].signals).tobytes())
+    return h.hexdigest()[:16]
+
+
+def _fit_models(corpus: Corpus, held_out: str, config: EfficiencyConfig):
     others = [s for s in corpus.subjects if s != held_out]
     turn = StreamingPredictor.fit(corpus, others, config.streaming, n_presentations=config.n_presentations,
                                   n_features=config.n_features, classifier=config.classifier,
-                                  random_state=config.seed)
+                                  head=config.head, random_state=config.seed)
     what = NextInstrumentPredictor.from_corpus(subset(corpus, others), random_state=config.seed)
+    return turn, what, tune_thresholds(corpus, held_out, config)
+
+
+def _cached_models(corpus: Corpus, held_out: str, config: EfficiencyConfig):
+    if config.cache_dir is None:
+        return _fit_models(corpus, held_out, config)
+    import joblib
+
+    settings = [_CACHE_VERSION, fingerprint(corpus), held_out, config.n_presentations, config.n_features,
+                config.classifier, config.head, asdict(config.streaming), config.wrong_budget_now,
+                config.wrong_budget_when, config.seed]
+    key = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:16]
+    path = Path(config.cache_dir) / f"{held_out}-{key}.joblib"
+    if path.is_file():
+        return joblib.load(path)
+    models = _fit_models(corpus, held_out, config)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    joblib.dump(models, tmp)
+    tmp.replace(path)  # whole files only, also with folds in parallel
+    return models
+
+
+def train_models(corpus: Corpus, held_out: str, config: EfficiencyConfig):
+    """Streaming TTSNet and next-instrument model from every subject but ``held_out`` (cached
+    under ``config.cache_dir``)."""
+    turn, what, _ = _cached_models(corpus, held_out, config)
     return turn, what
 
 
-def make_policies(turn, what, config: EfficiencyConfig) -> dict:
+def tune_thresholds(corpus: Corpus, held_out: str, config: EfficiencyConfig) -> dict:
+    """The proactive policy's ``present_now`` and ``present_when``, from the training subjects.
+
+    Inner leave-one-subject-out over the subjects other than ``held_out``: the next-instrument
+    model is fitted without the inner subject and scores every request of its trials (top-1 and
+    its probability, from the last three instruments handed, as the policy sees them). Each
+    threshold is the lowest at which presenting every top-1 guess at least that likely would have
+    been wrong on at most ``wrong_budget_now`` (``wrong_budget_when``) of all requests.
+    """
+    train = [s for s in corpus.subjects if s != held_out]
+    instruments = list(corpus.instruments)
+    top_p, hit = [], []
+    for inner in train:
+        model = NextInstrumentPredictor.from_corpus(subset(corpus, [s for s in train if s != inner]),
+                                                    random_state=config.seed)
+        for (subject, _), names in sorted(corpus.instrument_sequences().items()):
+            if subject != inner:
+                continue
+            for n, name in enumerate(names):
+                p = np.asarray(model.probability_vector(names[max(0, n - 3):n]), dtype=float)
+                top_p.append(float(p.max()))
+                hit.append(instruments[int(np.argmax(p))] == name)
+    top_p, hit = np.array(top_p), np.array(hit)
+
+    def lowest(budget: float) -> float:
+        for c in np.unique(top_p):
+            if np.sum((top_p >= c) & ~hit) <= budget * top_p.size:
+                return float(c)
+        return float("inf")
+
+    now, when = lowest(config.wrong_budget_now), lowest(config.wrong_budget_when)
+    return {"present_now": now, "present_when": min(when, now), "inner_requests": int(top_p.size),
+            "inner_top1": float(hit.mean()) if hit.size else 0.0,
+            "inner_coverage_now": float(np.mean(top_p >= now)) if top_p.size else 0.0,
+            "inner_coverage_when": float(np.mean(top_p >= min(when, now))) if top_p.size else 0.0}
+
+
+def make_policies(turn, what, config: EfficiencyConfig, tuning: dict | None = None) -> dict:
+    """The configured policies around one fold's models; ``tuning`` (:func:`tune_thresholds`)
+    sets the proactive thresholds (without it: ``config.proactive`` as given)."""
+    from dataclasses import replace
+
     p = config.proactive
+    if tuning is not None:
+        p = replace(p, present_now=tuning["present_now"], present_when=tuning["present_when"])
+    lazy = (lambda: LazyTurn(turn)) if turn is not None else (lambda: None)
     makers = {
-        "reactive": lambda: ReactivePolicy(config.recognition_latency_s, RATE_HZ),
-        "proactive": lambda: ProactivePolicy(turn, what, p),
-        "when-only": lambda: ProactivePolicy(turn, None, p),
-        "what-only": lambda: ProactivePolicy(None, what, p),
+        "reactive": lambda: ReactivePolicy(wait_above_tray=True),
+        "reactive-home": lambda: ReactivePolicy(wait_above_tray=False),
+        "proactive": lambda: ProactivePolicy(lazy(), what, p, name="proactive"),
+        "stage-only": lambda: ProactivePolicy(None, what, p, name="stage-only"),
+        "what-only": lambda: ProactivePolicy(None, what, replace(p, present_now=float("inf"),
+                                                                 present_when=float("inf")),
+                                             name="what-only"),
+        "when-only": lambda: ProactivePolicy(lazy(), None, p, name="when-only"),
+        "proactive-v0": lambda: ProactiveV0Policy(lazy(), what, config.proactive_v0),
         "oracle": lambda: OraclePolicy(config.oracle_lead_s, RATE_HZ),
     }
     return {name: makers[name]() for name in config.policies}
@@ -109,25 +230,33 @@ class Episode:
     false_starts: int
     wall_s: float
     log: dict[str, list] = field(default_factory=dict)
+    robot_contacts: int = 0  # frames with the arm touching the room, surgeon or patient
+    max_tool_speed_near_hand_m_s: float = 0.0
+    questions: int = 0
 
     def metrics(self) -> dict:
         served = [r for r in self.requests if r["delivered_step"] is not None]
         idle = [r["surgeon_idle_s"] for r in self.requests]
+        from_start = [r.get("idle_from_start_s", r.get("handover_s")) for r in served]
         delay = [(r["delivered_step"] - (r["started_step"] + r["end"] - r["start"]) + 1) / RATE_HZ
                  for r in served]
         label, phase = np.array(self.log["label"]), np.array(self.log["phase"])
-        robot_active = ~np.isin(phase, ("idle", "ready"))
+        robot_active = ~np.isin(phase, _WAITING)
         return {
             "requests": len(self.requests),
             "served": len(served),
             "surgeon_idle_s_mean": float(np.mean(idle)) if idle else 0.0,
             "surgeon_idle_s_total": float(np.sum(idle)),
+            "idle_from_start_s_mean": float(np.mean(from_start)) if from_start else 0.0,
             "wrong_deliveries": int(sum(r["wrong_deliveries"] for r in self.requests)),
             "false_starts": self.false_starts,
+            "questions": self.questions,
             "robot_idle_s": float(np.sum(~robot_active) / RATE_HZ),
             "procedure_s": self.time_s,
             "concurrent_activity": float(np.mean((label != "wait") & robot_active)) if label.size else 0.0,
             "functional_delay_s_mean": float(np.mean(delay)) if delay else 0.0,
+            "robot_contacts": self.robot_contacts,
+            "max_tool_speed_near_hand_m_s": self.max_tool_speed_near_hand_m_s,
             "per_request_idle_s": idle,
         }
 
@@ -139,6 +268,7 @@ def run_episode(env: ScrubNurseEnv, policy, subject: str, trial: int, max_reques
     obs, info = env.reset(seed=seed, options={"subject": subject, "trial": trial})
     policy.reset(env.unwrapped.instruments, obs["cues"].shape[1])
     log = {k: [] for k in ("label", "phase", "p_give", "waiting", "predicted", "requested")}
+    contacts = 0
     while True:
         obs, _, terminated, truncated, info = env.step(policy.act(obs, info))
         log["label"].append(info["oracle"]["label"])
@@ -147,6 +277,7 @@ def run_episode(env: ScrubNurseEnv, policy, subject: str, trial: int, max_reques
         log["waiting"].append(bool(info["oracle"]["waiting"]))
         log["predicted"].append(getattr(policy, "predicted", ""))
         log["requested"].append(info["oracle"]["requested"])
+        contacts += int(info["robot_contacts"] > 0)
         if on_step is not None:
             on_step(env, obs, info, policy)
         done = max_requests is not None and info["requests_done"] >= max_requests
@@ -156,7 +287,8 @@ def run_episode(env: ScrubNurseEnv, policy, subject: str, trial: int, max_reques
     if max_requests is not None:
         requests = requests[:max_requests]
     return Episode(policy.name, subject, trial, requests, info["time_s"], policy.false_starts,
-                   time.perf_counter() - start, log)
+                   time.perf_counter() - start, log, contacts,
+                   float(env.unwrapped.controller.max_speed_near_hand), int(info.get("questions", 0)))
 
 
 def summarise(episodes: list[Episode]) -> dict:
@@ -171,9 +303,15 @@ def summarise(episodes: list[Episode]) -> dict:
                "surgeon_idle_s_per_request_median": float(np.median(idle))}
         for key in ("procedure_s", "robot_idle_s", "concurrent_activity", "functional_delay_s_mean"):
             row[key] = float(np.mean([m[key] for m in ms]))
+        n_served = sum(m["served"] for m in ms)
+        row["idle_from_start_s_per_request"] = float(
+            sum(m["idle_from_start_s_mean"] * m["served"] for m in ms) / n_served) if n_served else 0.0
         n_req = max(row["requests"], 1)
         row["wrong_delivery_rate"] = sum(m["wrong_deliveries"] for m in ms) / n_req
         row["false_starts_per_procedure"] = float(np.mean([m["false_starts"] for m in ms]))
+        row["questions_per_procedure"] = float(np.mean([m.get("questions", 0) for m in ms]))
+        row["robot_contacts"] = int(sum(m.get("robot_contacts", 0) for m in ms))
+        row["max_tool_speed_near_hand_m_s"] = float(max(m.get("max_tool_speed_near_hand_m_s", 0.0) for m in ms))
         out[name] = row
     if "reactive" in out:
         base = out["reactive"]["surgeon_idle_s_per_request"]
@@ -182,46 +320,102 @@ def summarise(episodes: list[Episode]) -> dict:
     return out
 
 
-def run_efficiency(corpus: Corpus | None = None, config: EfficiencyConfig = EfficiencyConfig(),
-                   progress: bool = False) -> tuple[dict, list[Episode]]:
-    """Train per held-out subject, run every policy; returns (results JSON, episodes)."""
-    from tqdm.auto import tqdm
+def run_fold(corpus: Corpus, held_out: str, config: EfficiencyConfig) -> dict:
+    """One held-out subject: its models (cached), thresholds, and every policy's episode."""
+    start = time.perf_counter()
+    turn, what, tuning = _cached_models(corpus, held_out, config)
+    trained = time.perf_counter() - start
+    env = ScrubNurseEnv(config=EnvConfig(surgeon=config.surgeon))
+    episodes = [run_episode(env, policy, held_out, config.trial, config.max_requests, seed=config.seed)
+                for policy in make_policies(turn, what, config, tuning).values()]
+    env.close()
+    return {"subject": held_out, "tuning": tuning, "episodes": episodes, "models_s": trained,
+            "fold_s": time.perf_counter() - start}
 
+
+def run_efficiency(config: EfficiencyConfig = EfficiencyConfig(), corpus: Corpus | None = None,
+                   progress: bool = False) -> dict:
+    """Every held-out subject (in parallel with ``config.n_jobs``), every policy: the results."""
     start = time.perf_counter()
     corpus = SyntheticSurgeon(config.surgeon).corpus() if corpus is None else corpus
     subjects = list(config.subjects or corpus.subjects)
-    env = ScrubNurseEnv(config=EnvConfig(surgeon=config.surgeon))
-    episodes = []
-    for subject in tqdm(subjects, desc="held-out subjects", disable=not progress):
-        turn, what = train_models(corpus, subject, config)
-        for policy in make_policies(turn, what, config).values():
-            episodes.append(run_episode(env, policy, subject, config.trial, config.max_requests,
-                                        seed=config.seed))
-    env.close()
-    config_json = {k: v for k, v in asdict(config).items()}
-    results = {"config": config_json, "policies": summarise(episodes), "anchors_s": ANCHORS,
-               "episodes": [{"policy": e.policy, "subject": e.subject, "trial": e.trial,
-                             **{k: v for k, v in e.metrics().items()}} for e in episodes],
-               "runtime_s": time.perf_counter() - start}
-    return results, episodes
+    folds = run_folds(run_fold, corpus, subjects, config, n_jobs=config.n_jobs, progress=progress,
+                      desc="held-out subjects")
+    episodes = [e for f in folds for e in f["episodes"]]
+    return {"config": asdict(config), "policies": summarise(episodes), "anchors_s": ANCHORS,
+            "tuning": {f["subject"]: f["tuning"] for f in folds},
+            "episodes": [{"policy": e.policy, "subject": e.subject, "trial": e.trial, **e.metrics()}
+                         for e in episodes],
+            "fold_s": {f["subject"]: {"models": f["models_s"], "total": f["fold_s"]} for f in folds},
+            "runtime_s": time.perf_counter() - start}
+
+
+COLUMNS = [("surgeon idle / request (s)", "surgeon_idle_s_per_request", "{:.2f}"),
+           ("sd", "surgeon_idle_s_per_request_sd", "{:.2f}"),
+           ("idle cut vs reactive", "idle_reduction_vs_reactive", "{:.0%}"),
+           ("idle from request start (s)", "idle_from_start_s_per_request", "{:.2f}"),
+           ("procedure (s)", "procedure_s", "{:.1f}"),
+           ("wrong deliveries", "wrong_delivery_rate", "{:.1%}"),
+           ("false starts / proc.", "false_starts_per_procedure", "{:.1f}"),
+           ("questions / proc.", "questions_per_procedure", "{:.1f}"),
+           ("robot idle (s)", "robot_idle_s", "{:.1f}"),
+           ("concurrent activity", "concurrent_activity", "{:.1%}"),
+           ("functional delay (s)", "functional_delay_s_mean", "{:+.2f}"),
+           ("peak tool speed near hand (m/s)", "max_tool_speed_near_hand_m_s", "{:.3f}"),
+           ("robot contacts", "robot_contacts", "{:d}")]
 
 
 def format_table(results: dict) -> str:
     """Markdown: one row per policy, with the anchors underneath."""
-    cols = [("surgeon idle / request (s)", "surgeon_idle_s_per_request", "{:.2f}"),
-            ("sd", "surgeon_idle_s_per_request_sd", "{:.2f}"),
-            ("idle cut vs reactive", "idle_reduction_vs_reactive", "{:.0%}"),
-            ("procedure (s)", "procedure_s", "{:.1f}"),
-            ("wrong deliveries", "wrong_delivery_rate", "{:.1%}"),
-            ("false starts / proc.", "false_starts_per_procedure", "{:.1f}"),
-            ("robot idle (s)", "robot_idle_s", "{:.1f}"),
-            ("concurrent activity", "concurrent_activity", "{:.1%}"),
-            ("functional delay (s)", "functional_delay_s_mean", "{:+.2f}")]
-    lines = ["| policy | procedures | " + " | ".join(c[0] for c in cols) + " |",
-             "|---|---|" + "---|" * len(cols)]
+    lines = ["| policy | procedures | " + " | ".join(c[0] for c in COLUMNS) + " |",
+             "|---|---|" + "---|" * len(COLUMNS)]
     for name, row in results["policies"].items():
-        cells = [c[2].format(row[c[1]]) if c[1] in row else "" for c in cols]
+        cells = [c[2].format(row[c[1]]) if c[1] in row else "" for c in COLUMNS]
         lines.append(f"| {name} | {row['procedures']} | " + " | ".join(cells) + " |")
     lines.append("")
     lines += [f"- anchor: {k}: {v:.2f} s" for k, v in results["anchors_s"].items()]
     return "\n".join(lines)
+
+
+def plot(results: dict, path: Path) -> None:
+    """Box plot of the surgeon's idle time per request, per policy, with the human anchor."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(results["policies"])
+    idle = [[e["per_request_idle_s"] for e in results["episodes"] if e["policy"] == n] for n in names]
+    idle = [np.concatenate(x) if x else np.zeros(0) for x in idle]
+    fig, ax = plt.subplots(figsize=(9, 4))
+    ax.boxplot(idle, showmeans=True)
+    ax.set_xticks(range(1, len(names) + 1), names, rotation=20)
+    for label, value in results["anchors_s"].items():
+        if "mean surgeon wait" in label:
+            ax.axhline(value, color="grey", ls="--", lw=1, label=f"human scrub technician {value:.2f} s")
+    ax.set_ylabel("surgeon idle time per request (s)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write_efficiency(results: dict, directory: str | Path, command: str) -> str:
+    """Write efficiency.json, efficiency.md (produced by ``command``) and efficiency.png into
+    ``directory``; returns the markdown."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    (directory / "efficiency.json").write_text(json.dumps(results, indent=2))
+    cfg = results["config"]
+    subjects = sorted({e["subject"] for e in results["episodes"]})
+    text = (f"Produced by `{command}` in {results['runtime_s']:.0f} s: {len(subjects)} held-out "
+            f"subjects, trial {cfg['trial']}"
+            + (f", first {cfg['max_requests']} requests" if cfg["max_requests"] else ", whole procedures")
+            + f", streaming TTSNet {cfg['n_features']} networks x {cfg['n_presentations']} presentations "
+              "and the next-instrument model trained without the held-out subject; proactive "
+              "thresholds chosen on inner folds of the training subjects. Idle per request is "
+              "from the request's end to the instrument in the hand (the human anchor's measure: "
+              "the surgeon's wait per exchange); 'from request start' adds the request itself.\n\n"
+            + format_table(results) + "\n")
+    (directory / "efficiency.md").write_text(text)
+    plot(results, directory / "efficiency.png")
+    return text

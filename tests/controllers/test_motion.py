@@ -6,7 +6,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from controllers.handover import HandoverController, Phase, weld_attach
+from controllers.handover import TRANSITIONS, _always, HandoverConfig, HandoverController, Phase, \
+    weld_attach
 from controllers.ik import ArmIK, UnreachableTargetError
 from controllers.trajectory import UR5E_LIMITS, ArmLimits, JointTrajectory, MotionScale
 from or_env.channels import CHANNEL_NAMES
@@ -30,7 +31,7 @@ class Rig:
         self.data = mujoco.MjData(self.model)
         self.ik = ArmIK(load_arm(), "tcp")
         self.ctl = HandoverController(self.model, self.data, self.room.arm, self.ik,
-                                      JointTrajectory())
+                                      JointTrajectory(), hand_site=self.room.surgeon.palm_site)
         surgeon = SyntheticSurgeon(SurgeonConfig(n_subjects=1, n_trials=1))
         frame = surgeon.waiting_frames("S01", 40, np.random.default_rng(0))[20]
         SurgeonFigure(self.room, CHANNEL_NAMES).pose(self.data, frame, ready=True, holding=False)
@@ -176,3 +177,56 @@ def test_trajectory_rejects_goals_outside_the_joint_range():
         traj.plan(0.0, np.zeros(6), np.zeros(6), np.zeros(6), [0, 0, 0])
     with pytest.raises(ValueError, match="velocity"):
         ArmLimits((-1.0,), (1.0,), (0.0,), (1.0,), (1.0,))
+
+
+def test_every_leg_that_ends_has_a_transition_and_an_unconditional_last_row():
+    holds = {Phase.IDLE, Phase.READY, Phase.STAGED, Phase.PRESENT}
+    for phase in set(Phase) - holds:
+        rows = [r for r in TRANSITIONS if r.source == phase]
+        assert rows, phase
+        assert rows[-1].when is _always, phase  # the machine never stalls at a leg's end
+    assert not any(r.source in holds for r in TRANSITIONS)  # holds end only by a command
+
+
+def test_a_staged_instrument_waits_clear_of_the_hand_then_is_presented_within_the_speed_limit(rig):
+    d, room = rig.data, rig.room
+    rig.ctl.reset(rig.t)
+    mujoco.mj_forward(rig.model, d)
+    scalpel = room.items[0]
+    rig.ctl.stage(rig.t, scalpel)
+    assert rig.run_until(lambda: rig.ctl.phase == Phase.STAGED)
+    rig.run_until(lambda: False, limit_s=0.5)
+    assert rig.ctl.phase == Phase.STAGED and rig.ctl.presenting is None  # it waits
+    staged_gap = np.linalg.norm(rig.handle(scalpel) - rig.palm)
+    assert staged_gap > EnvConfig().capture_radius * 0.5
+    rig.ctl.max_speed_near_hand = 0.0
+    start = rig.t
+    assert rig.ctl.present(rig.t)
+    assert rig.run_until(lambda: rig.ctl.phase == Phase.PRESENT)
+    assert rig.t - start < 1.0  # the final approach from the staging pose
+    assert np.linalg.norm(rig.handle(scalpel) - rig.palm) < EnvConfig().capture_radius
+    assert 0.05 < rig.ctl.max_speed_near_hand <= HandoverConfig().near_hand_speed
+    assert rig.contacts == []
+
+
+def test_the_presentation_tracks_a_moving_palm_without_leaving_present(rig):
+    d, room = rig.data, rig.room
+    rig.ctl.reset(rig.t)
+    mujoco.mj_forward(rig.model, d)
+    forceps = room.items[1]
+    rig.ctl.fetch(rig.t, forceps)
+    assert rig.run_until(lambda: rig.ctl.phase == Phase.PRESENT)
+    moved = rig.palm + np.array([0.05, 0.04, 0.02])
+    rig.ctl.handover_target = moved
+    phases = set()
+    t_end = rig.t + 1.5
+    while rig.t < t_end:
+        rig.run_until(lambda: False, limit_s=0.05)
+        phases.add(rig.ctl.phase)
+    assert phases == {Phase.PRESENT}
+    handle_to_target = np.linalg.norm(rig.handle(forceps) - (moved + [0, 0, HandoverConfig().handover_clearance]))
+    assert handle_to_target < 0.01
+    rig.ctl.handover_target = rig.palm.copy()
+    rig.ctl.cancel(rig.t)
+    assert rig.run_until(lambda: rig.ctl.phase == Phase.IDLE)
+    assert rig.contacts == []

@@ -3,172 +3,213 @@
 import numpy as np
 import pytest
 
-from controllers.actions import CANCEL, NOOP, PREPARE, fetch
-from controllers.policies import OraclePolicy, ProactiveConfig, ProactivePolicy, ReactivePolicy
+from controllers.actions import ASK, CANCEL, NOOP, PREPARE, PRESENT, fetch, stage
+from controllers.handover import PHASE_NAMES
+from controllers.policies import (AskConfig, OraclePolicy, ProactiveConfig, ProactivePolicy,
+                                  ProactiveV0Config, ProactiveV0Policy, ReactivePolicy)
 
 KINDS = ["scalpel", "forceps", "retractor", "scissors", "hemostat", "needle"]
+K = len(KINDS)
+PH = {n: i for i, n in enumerate(PHASE_NAMES)}
 
 
-def obs(heard=(0, 0), delivered=0, last=(0, 0, 0), tray=(1,) * 6, silent=False, m=4, target=0):
+def obs(heard=(0, 0), delivered=0, last=(0, 0, 0), tray=(1,) * 6, silent=False, m=4, target=0,
+        held=0, phase="ready", hand_out=0):
     d = np.zeros(6, np.int64)
     d[0] = delivered
     return {"heard": np.array(heard), "delivered": d, "last_delivered": np.array(last),
-            "target": target, "held": 0,
+            "target": target, "held": held, "phase": PH[phase], "hand_out": hand_out,
             "tray": np.array(tray), "cues": np.zeros((20, m), np.float32),
             "dropout": np.full((20, m), int(silent), np.int8)}
 
 
 class ScriptedTurn:
-    """A stand-in streaming predictor: returns the scripted p(give) values in turn."""
+    """A stand-in for controllers.turn.LazyTurn: the scripted p(give) values, one per frame."""
 
     n_channels = 4
 
     def __init__(self, ps):
-        self.ps, self.k, self.frames = list(ps), 0, []
+        self.ps, self.k, self.frames, self.asked = list(ps), -1, [], 0
 
     def reset(self):
-        self.k = 0
+        self.k = -1
 
-    def step(self, frame):
+    def observe(self, frame):
         self.frames.append(frame)
-        p = self.ps[min(self.k, len(self.ps) - 1)]
         self.k += 1
-        return p
+
+    def probability(self):
+        self.asked += 1
+        return self.ps[min(self.k, len(self.ps) - 1)]
 
 
 class FixedWhat:
     instruments = KINDS
 
-    def __init__(self, ranking):
-        self.ranking = ranking
+    def __init__(self, probabilities: dict):
+        self.p = probabilities
 
     def probability_vector(self, history):
-        p = np.zeros(len(KINDS))
-        for rank, kind in enumerate(self.ranking):
-            p[KINDS.index(kind)] = len(self.ranking) - rank
+        p = np.full(len(KINDS), 1e-6)
+        for kind, value in self.p.items():
+            p[KINDS.index(kind)] = value
         return p / p.sum()
 
 
-def run(policy, observations):
+def run(policy, observations, infos=None):
     policy.reset(KINDS, 4)
-    return [policy.act(o, {}) for o in observations]
+    infos = infos or [{}] * len(observations)
+    return [policy.act(o, i) for o, i in zip(observations, infos)]
 
 
-def test_reactive_fetches_the_named_instrument_after_the_recognition_latency():
-    actions = run(ReactivePolicy(recognition_latency_s=0.5), [obs()] * 3 + [obs(heard=(5, 1))] * 11
-                  + [obs(heard=(5, 1), target=5)] * 3)
-    assert actions.index(fetch(4)) == 3 + 10  # 0.5 s = 10 frames after the name was heard
-    assert actions[-3:] == [NOOP] * 3  # the arm is on it: nothing more to say
+def test_reactive_fetches_the_recognised_name_and_waits_above_the_tray():
+    actions = run(ReactivePolicy(), [obs(phase="idle")] + [obs()] * 2 + [obs(heard=(5, 1))]
+                  + [obs(heard=(5, 1), target=5, phase="to_slot")] * 2)
+    assert actions == [PREPARE, NOOP, NOOP, fetch(4), NOOP, NOOP]
+
+
+def test_reactive_home_waits_at_home():
+    policy = ReactivePolicy(wait_above_tray=False)
+    assert policy.name == "reactive-home"
+    assert run(policy, [obs(phase="idle")] * 3) == [NOOP] * 3
 
 
 def test_a_fetch_the_tray_cannot_serve_yet_is_asked_again_until_it_can():
     empty = [1, 1, 1, 1, 0, 1]  # the last hemostat is still in the surgeon's hand
-    actions = run(ReactivePolicy(recognition_latency_s=0.0),
-                  [obs(heard=(5, 1), tray=empty)] * 3 + [obs(heard=(5, 1))] * 2)
+    actions = run(ReactivePolicy(), [obs(heard=(5, 1), tray=empty)] * 3 + [obs(heard=(5, 1))] * 2)
     assert actions == [NOOP, NOOP, NOOP, fetch(4), fetch(4)]
 
 
-def test_a_name_heard_for_an_already_served_request_is_ignored():
-    # the instrument was handed over before the surgeon finished speaking
-    actions = run(ReactivePolicy(), [obs(heard=(5, 1), delivered=1)] * 15)
-    assert set(actions) == {NOOP}
+def test_a_silent_request_is_resolved_by_asking_when_the_hand_is_held_out():
+    ask = AskConfig(hand_out_s=0.2, again_s=1.0)  # 4 frames, 20 frames
+    actions = run(ReactivePolicy(ask=ask), [obs(hand_out=1)] * 30)
+    assert actions.index(ASK) == 3  # the 4th frame of the hand held out
+    assert actions.count(ASK) == 2 and actions[23] == ASK  # asked again after 1 s unanswered
+    actions = run(ReactivePolicy(ask=ask), [obs(hand_out=1)] * 3 + [obs(hand_out=1, heard=(2, 1))] * 10)
+    assert ASK not in actions  # the name came first
 
 
-def test_proactive_fetches_the_hmm_choice_after_confirm_frames_above_threshold():
-    policy = ProactivePolicy(ScriptedTurn([0.1, 0.7, 0.7, 0.7]), FixedWhat(["hemostat", "needle"]),
-                             ProactiveConfig(threshold=0.6, prepare_threshold=0.5, confirm_frames=2))
-    actions = run(policy, [obs()] * 3 + [obs(target=5)])
-    assert actions == [NOOP, NOOP, fetch(KINDS.index("hemostat")), NOOP]
+def test_proactive_stages_its_guess_and_presents_at_once_when_sure():
+    what = FixedWhat({"hemostat": 0.95, "needle": 0.05})
+    policy = ProactivePolicy(None, what, ProactiveConfig(present_now=0.9, present_when=0.6))
+    actions = run(policy, [obs(), obs(target=5, held=5, phase="staged")])
+    assert actions == [fetch(KINDS.index("hemostat")), PRESENT]
     assert policy.predicted == "hemostat"
 
 
-def test_proactive_prepares_at_the_lower_threshold_then_fetches_at_the_higher():
-    policy = ProactivePolicy(ScriptedTurn([0.45, 0.45, 0.45, 0.8, 0.8]), FixedWhat(["scalpel"]),
-                             ProactiveConfig(threshold=0.6, prepare_threshold=0.4, confirm_frames=2))
-    assert run(policy, [obs()] * 5) == [NOOP, PREPARE, NOOP, NOOP, fetch(0)]
+def test_proactive_stages_an_uncertain_guess_and_presents_it_when_ttsnet_signals():
+    what = FixedWhat({"retractor": 0.7, "needle": 0.3})
+    turn = ScriptedTurn([0.1, 0.1, 0.8, 0.8, 0.8])
+    policy = ProactivePolicy(turn, what, ProactiveConfig(present_now=0.9, present_when=0.6,
+                                                         threshold=0.6, confirm_frames=2))
+    staged = obs(target=3, held=3, phase="staged")
+    actions = run(policy, [obs(), staged, staged, staged, staged])
+    assert actions == [stage(2, K), NOOP, NOOP, PRESENT, PRESENT]
 
 
-def test_the_proactive_policy_stays_on_its_choice_until_the_arm_takes_it():
-    policy = ProactivePolicy(ScriptedTurn([0.9]), FixedWhat(["scalpel"]), ProactiveConfig(confirm_frames=1))
-    assert run(policy, [obs(), obs(), obs(target=1)]) == [fetch(0), fetch(0), NOOP]
+def test_proactive_does_not_present_a_guess_below_present_when_but_asks_at_the_signal():
+    what = FixedWhat({"retractor": 0.5, "needle": 0.5})
+    turn = ScriptedTurn([0.9])
+    policy = ProactivePolicy(turn, what, ProactiveConfig(present_now=0.9, present_when=0.6, confirm_frames=1))
+    staged = obs(target=3, held=3, phase="staged")
+    actions = run(policy, [obs(), staged, staged])
+    assert PRESENT not in actions and ASK in actions
 
 
-def test_proactive_retargets_when_the_recognised_name_disagrees():
-    cfg = ProactiveConfig(threshold=0.6, prepare_threshold=0.5, confirm_frames=1, recognition_latency_s=0.1)
-    policy = ProactivePolicy(ScriptedTurn([0.9]), FixedWhat(["hemostat"]), cfg)
-    actions = run(policy, [obs(), obs(heard=(6, 1), target=5), obs(heard=(6, 1), target=5),
-                           obs(heard=(6, 1), target=5)])
-    assert actions[0] == fetch(KINDS.index("hemostat"))
-    assert fetch(KINDS.index("needle")) in actions
+def test_a_recognised_name_other_than_the_staged_guess_swaps_to_it():
+    what = FixedWhat({"retractor": 0.7, "needle": 0.3})
+    policy = ProactivePolicy(None, what, ProactiveConfig(present_now=0.9))
+    staged = obs(target=3, held=3, phase="staged")
+    actions = run(policy, [obs(), staged, obs(heard=(6, 1), target=3, held=3, phase="staged")])
+    assert actions == [stage(2, K), NOOP, fetch(KINDS.index("needle"))]
 
 
-def test_a_false_alarm_is_cancelled_and_counted_as_a_false_start():
-    cfg = ProactiveConfig(threshold=0.6, prepare_threshold=0.5, confirm_frames=1, cancel_after_s=0.5)
-    policy = ProactivePolicy(ScriptedTurn([0.9] + [0.1] * 30), FixedWhat(["scalpel"]), cfg)
+def test_the_named_staged_guess_is_presented():
+    what = FixedWhat({"retractor": 0.7, "needle": 0.3})
+    policy = ProactivePolicy(None, what, ProactiveConfig(present_now=0.9))
+    actions = run(policy, [obs(), obs(heard=(3, 1), target=3, held=3, phase="staged")])
+    assert actions == [stage(2, K), PRESENT]
+
+
+def test_a_refusal_swaps_to_the_next_guess():
+    what = FixedWhat({"retractor": 0.96, "needle": 0.04})
+    policy = ProactivePolicy(None, what, ProactiveConfig(present_now=0.9, present_when=0.6))
+    presenting = obs(target=3, held=3, phase="present")
+    actions = run(policy, [obs(), presenting, presenting],
+                  [{"wrong_deliveries": 0}, {"wrong_deliveries": 0}, {"wrong_deliveries": 1}])
+    assert actions[0] == fetch(2)
+    assert actions[2] == fetch(KINDS.index("needle"))  # the only other likely kind: sure now
+
+
+def test_ttsnet_is_only_asked_while_its_answer_can_change_what_the_arm_does():
+    what = FixedWhat({"hemostat": 0.95})
+    turn = ScriptedTurn([0.1])
+    policy = ProactivePolicy(turn, what, ProactiveConfig(present_now=0.9))
+    run(policy, [obs()] * 10)
+    assert turn.asked == 0 and len(turn.frames) == 10  # fed every frame, never classified
+
+
+def test_a_kind_the_tray_has_run_out_of_is_never_guessed():
+    what = FixedWhat({"hemostat": 0.6, "needle": 0.4})
+    policy = ProactivePolicy(None, what, ProactiveConfig(present_now=0.9))
+    # the needle is the only likely kind left: sure enough to go straight to the hand
+    assert run(policy, [obs(tray=[1, 1, 1, 1, 0, 1])])[0] == fetch(KINDS.index("needle"))
+
+
+def test_a_stopped_sensor_is_not_trusted():
+    turn = ScriptedTurn([0.95])
+    policy = ProactivePolicy(turn, FixedWhat({"scalpel": 0.7, "needle": 0.3}),
+                             ProactiveConfig(present_now=0.9, present_when=0.6, confirm_frames=1,
+                                             sensor_timeout_s=0.05))
+    staged = obs(target=1, held=1, phase="staged", silent=True)
+    actions = run(policy, [obs(silent=True)] + [staged] * 4)
+    assert policy.degraded and PRESENT not in actions
+    assert all(np.isnan(f).all() for f in turn.frames)  # the predictor was fed dropouts, not zeros
+
+
+def test_when_only_hovers_above_the_tray_and_asks_when_ttsnet_signals():
+    policy = ProactivePolicy(ScriptedTurn([0.1, 0.9, 0.9]), None,
+                             ProactiveConfig(confirm_frames=2), name="when-only")
+    actions = run(policy, [obs(phase="idle"), obs(), obs()])
+    assert actions == [PREPARE, NOOP, ASK]
+
+
+def test_proactive_v0_fetches_its_guess_on_ttsnet_and_cancels_a_false_alarm():
+    cfg = ProactiveV0Config(threshold=0.6, prepare_threshold=0.5, confirm_frames=1, cancel_after_s=0.5)
+    policy = ProactiveV0Policy(ScriptedTurn([0.9] + [0.1] * 30), FixedWhat({"scalpel": 0.9}), cfg)
     actions = run(policy, [obs()] + [obs(target=1)] * 29)
     assert actions[0] == fetch(0) and CANCEL in actions
     assert actions.index(CANCEL) == 11 and policy.false_starts == 1
 
 
-def test_when_only_pre_positions_and_takes_the_instrument_from_the_spoken_name():
-    cfg = ProactiveConfig(threshold=0.6, prepare_threshold=0.5, confirm_frames=1, recognition_latency_s=0.1)
-    policy = ProactivePolicy(ScriptedTurn([0.9]), None, cfg)
-    actions = run(policy, [obs(), obs(heard=(3, 1)), obs(heard=(3, 1)), obs(heard=(3, 1))])
-    assert policy.name == "when-only"
-    assert actions[0] == PREPARE and fetch(2) in actions
-
-
-def test_what_only_starts_with_the_hmm_choice_when_the_surgeon_stops_speaking():
-    cfg = ProactiveConfig(recognition_latency_s=0.5)
-    policy = ProactivePolicy(None, FixedWhat(["retractor"]), cfg)
-    actions = run(policy, [obs(), obs(heard=(3, 1))] + [obs(heard=(3, 1), target=3)] * 12)
-    assert policy.name == "what-only"
-    assert actions[1] == fetch(2) and actions.count(fetch(2)) == 1  # the name agreed
-
-
-def test_a_kind_the_tray_has_run_out_of_is_never_guessed():
-    cfg = ProactiveConfig(confirm_frames=1)
-    policy = ProactivePolicy(ScriptedTurn([0.9]), FixedWhat(["hemostat", "needle"]), cfg)
-    tray = [1, 1, 1, 1, 0, 1]
-    assert run(policy, [obs(tray=tray)])[0] == fetch(KINDS.index("needle"))
-
-
-def test_a_stopped_sensor_falls_back_to_the_spoken_name():
-    cfg = ProactiveConfig(confirm_frames=1, sensor_timeout_s=0.05, recognition_latency_s=0.0)
-    turn = ScriptedTurn([0.95])
-    policy = ProactivePolicy(turn, FixedWhat(["hemostat"]), cfg)
-    actions = run(policy, [obs(silent=True)] * 5 + [obs(silent=True, heard=(1, 1))])
-    assert policy.degraded
-    assert actions[:5] == [NOOP] * 5 and actions[5] == fetch(0)
-    assert all(np.isnan(f).all() for f in turn.frames)  # the predictor was fed dropouts, not zeros
-
-
-def test_a_model_from_another_channel_layout_is_rejected_at_reset():
-    policy = ProactivePolicy(ScriptedTurn([0.1]), None)
+def test_a_model_from_another_channel_layout_or_tray_is_rejected_at_reset():
     with pytest.raises(ValueError, match="reads 4 cue channels, the environment gives 50"):
-        policy.reset(KINDS, 50)
+        ProactivePolicy(ScriptedTurn([0.1]), None).reset(KINDS, 50)
     with pytest.raises(ValueError, match="tray holds"):
-        ProactivePolicy(None, FixedWhat(["scalpel"])).reset(KINDS[:3], 4)
+        ProactivePolicy(None, FixedWhat({"scalpel": 1.0})).reset(KINDS[:3], 4)
+    with pytest.raises(ValueError, match="needs a turn predictor"):
+        ProactivePolicy(None, None)
 
 
-def test_oracle_leaves_lead_seconds_before_the_request():
+def test_oracle_stages_the_next_request_and_presents_lead_seconds_before_it():
     policy = OraclePolicy(lead_s=0.2)
     policy.reset(KINDS)
-    infos = [{"requests_done": 0, "oracle": {"requested": "needle", "frames_to_next_request": n}}
-             for n in (10, 6, 4, 3, 0)]
-    arm = [0, 0, 0, 6, 6]  # the arm takes the job after the first command
-    assert [policy.act(obs(target=a), i) for a, i in zip(arm, infos)] == [NOOP, NOOP, fetch(5), NOOP, NOOP]
+    infos = [{"oracle": {"requested": "needle", "frames_to_next_request": n}} for n in (10, 6, 4, 3)]
+    arm = [obs(), obs(target=6, held=6, phase="staged"), obs(target=6, held=6, phase="staged"),
+           obs(target=6, held=6, phase="staged")]
+    assert [policy.act(o, i) for o, i in zip(arm, infos)] == [stage(5, K), NOOP, PRESENT, PRESENT]
 
 
-@pytest.mark.parametrize("kwargs,message", [
-    (dict(threshold=0.3, prepare_threshold=0.5), "prepare_threshold <= threshold"),
-    (dict(confirm_frames=0), "confirm_frames"),
-    (dict(cancel_after_s=0.0), "cancel_after_s"),
-    (dict(recognition_latency_s=-1.0), "recognition_latency_s"),
+@pytest.mark.parametrize("make,message", [
+    (lambda: ProactiveConfig(present_now=1.5), "present_now"),
+    (lambda: ProactiveConfig(confirm_frames=0), "confirm_frames"),
+    (lambda: ProactiveV0Config(threshold=0.3, prepare_threshold=0.5), "prepare_threshold <= threshold"),
+    (lambda: ProactiveV0Config(cancel_after_s=0.0), "cancel_after_s"),
+    (lambda: AskConfig(again_s=0.0), "again_s"),
 ])
-def test_bad_proactive_configuration_is_rejected(kwargs, message):
+def test_bad_policy_configuration_is_rejected(make, message):
     with pytest.raises(ValueError, match=message):
-        ProactiveConfig(**kwargs)
+        make()
 
 
 def test_reactive_and_oracle_serve_real_requests_and_the_oracle_waits_less():
@@ -176,11 +217,14 @@ def test_reactive_and_oracle_serve_real_requests_and_the_oracle_waits_less():
     from or_env.env import ScrubNurseEnv
 
     env = ScrubNurseEnv()
-    reactive = run_episode(env, ReactivePolicy(), "S01", 1, max_requests=2)
-    oracle = run_episode(env, OraclePolicy(), "S01", 1, max_requests=2)
+    reactive = run_episode(env, ReactivePolicy(), "S01", 1, max_requests=3)
+    oracle = run_episode(env, OraclePolicy(), "S01", 1, max_requests=3)
     env.close()
-    assert [r["delivered_step"] is not None for r in reactive.requests] == [True, True]
+    assert [r["delivered_step"] is not None for r in reactive.requests] == [True] * 3
     r, o = reactive.metrics(), oracle.metrics()
     assert r["surgeon_idle_s_mean"] > 0.5 + 1.0  # recognition latency plus the fetch
     assert o["surgeon_idle_s_mean"] < r["surgeon_idle_s_mean"]
     assert r["wrong_deliveries"] == 0 and o["wrong_deliveries"] == 0
+    for m in (r, o):
+        assert m["robot_contacts"] == 0
+        assert 0.0 < m["max_tool_speed_near_hand_m_s"] <= 0.25

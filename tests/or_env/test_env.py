@@ -13,7 +13,9 @@ from gymnasium.utils.env_checker import check_env
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from controllers.actions import n_actions
 import or_env
+from or_env.channels import INSTRUMENTS
 from or_env.env import FETCH0, PREPARE, EnvConfig, ScrubNurseEnv
 from or_env.surgeon import SurgeonConfig, SyntheticSurgeon
 from or_env.timeline import SurgeonTimeline
@@ -111,8 +113,9 @@ def test_random_actions_in_200_short_episodes_give_no_nan_and_no_mujoco_warning(
 
 
 @settings(max_examples=30, deadline=None)
-@given(st.one_of(st.integers(max_value=-1), st.integers(min_value=9), st.floats(), st.booleans(),
-                 st.lists(st.integers(0, 8), min_size=1, max_size=3), st.text(max_size=3)))
+@given(st.one_of(st.integers(max_value=-1), st.integers(min_value=n_actions(len(INSTRUMENTS))),
+                 st.floats(), st.booleans(), st.lists(st.integers(0, 8), min_size=1, max_size=3),
+                 st.text(max_size=3)))
 def test_invalid_actions_raise_a_clear_value_error(env, action):
     env.reset(seed=0)
     with pytest.raises(ValueError, match="action"):
@@ -152,7 +155,7 @@ def test_a_wrong_instrument_is_refused_penalised_and_the_surgeon_waits_for_the_r
     first = info["oracle"]["requested"]
     wrong = next(k for k in kinds if k != first)
     obs, r, term, trunc, info = env.step(FETCH0 + kinds.index(wrong))
-    rewards, penalised = [], False
+    rewards, reward_terms, penalised = [], [], False
     while info["requests_done"] == 0:
         if info["wrong_deliveries"] and obs["target"] != 1 + kinds.index(first):
             penalised = True
@@ -160,11 +163,14 @@ def test_a_wrong_instrument_is_refused_penalised_and_the_surgeon_waits_for_the_r
         else:
             obs, r, term, trunc, info = env.step(0)
         rewards.append(r)
+        reward_terms.append(info["reward_terms"])
+        assert r == sum(info["reward_terms"].values())
         assert not (term or trunc)
     req = info["request"]
     assert penalised and req["instrument"] == first and req["wrong_deliveries"] == 1
     assert req["surgeon_idle_s"] > 0
     assert min(rewards) <= -EnvConfig().wrong_delivery_penalty
+    assert sum(terms["wrong_delivery"] for terms in reward_terms) == -EnvConfig().wrong_delivery_penalty
     assert sum(rewards) == pytest.approx(-req["surgeon_idle_s"] - EnvConfig().wrong_delivery_penalty)
     # waiting delayed the trial: the recording advanced by (steps - waiting frames)
     tl = env._timeline
@@ -247,11 +253,14 @@ def test_timeline_inserts_waiting_frames_until_the_right_instrument_arrives():
         tl.advance(robot_idle=True)
     assert shown == [0, 1, 2, 3, 7, 7] and tl.waiting and tl.t == 4
     assert not tl.deliver("hemostat")  # the wrong kind is not taken
-    tl.refuse()
+    assert tl.refuse() and not tl.refuse()  # presented again (or another wrong one): no new error
     assert tl.deliver("scalpel") and not tl.waiting
     req = tl.requests[0]
     assert (req.idle_frames, req.wrong_deliveries, req.robot_idle_frames) == (2, 1, 6)
-    assert req.as_dict(20.0)["handover_s"] == pytest.approx((6 - 2 + 1) / 20.0)
+    log = req.as_dict(20.0)
+    # taken at step 6 of a request shown from step 2 that ended after step 3
+    assert log["handover_s"] == log["idle_from_start_s"] == pytest.approx((6 - 2 + 1) / 20.0)
+    assert log["surgeon_idle_s"] == log["idle_from_end_s"] == pytest.approx(2 / 20.0)
     tl.advance(robot_idle=False)
     assert tl.frame()[0] == 5  # the recording resumes where it stopped
 
@@ -259,7 +268,7 @@ def test_timeline_inserts_waiting_frames_until_the_right_instrument_arrives():
 def test_timeline_rejects_events_outside_the_recording():
     with pytest.raises(ValueError, match="outside"):
         SurgeonTimeline(np.zeros((5, 2)), [Event("A", 1, 3, 9, "give", "scalpel")],
-                        lambda n: np.zeros((n, 2)))
+                        lambda n: np.zeros((n, 2)), 20.0)
 
 
 def test_human_rendering_without_a_display_is_a_clear_error(monkeypatch):
@@ -275,3 +284,34 @@ def test_human_rendering_without_a_display_is_a_clear_error(monkeypatch):
     with pytest.raises(RuntimeError, match="MUJOCO_GL=egl cannot"):
         e.reset(seed=0)
     e.close()
+
+
+def test_frame_skip_and_dt_follow_from_the_model_timestep_and_the_cue_clock(env):
+    from or_env.channels import RATE_HZ
+
+    assert env.frame_skip * env.model.opt.timestep == pytest.approx(env.dt)
+    assert env.dt == pytest.approx(1.0 / RATE_HZ) and env.frame_skip == 25
+    assert env.metadata["render_fps"] == round(1.0 / env.dt) == 20
+
+
+def test_a_corpus_sampled_at_another_rate_is_rejected_naming_both_rates(tmp_path):
+    from ttsnet.corpus import Corpus
+
+    corpus = SyntheticSurgeon(SurgeonConfig(n_subjects=1, n_trials=1)).corpus()
+    slow = Corpus(10.0, corpus.channels, corpus.instruments, corpus.events, corpus.recordings)
+    save_corpus(slow, tmp_path / "slow")
+    with pytest.raises(ValueError, match="sampled at 10 Hz.*20 Hz"):
+        ScrubNurseEnv(corpus=tmp_path / "slow")
+    e = ScrubNurseEnv()
+    with pytest.raises(ValueError, match="sampled at 10 Hz.*20 Hz"):
+        e.reset(options={"corpus": tmp_path / "slow"})
+    e.close()
+
+
+def test_depth_array_rendering_gives_metres_from_the_camera():
+    e = ScrubNurseEnv(render_mode="depth_array", width=80, height=60, camera="nurse")
+    e.reset(seed=0)
+    depth = e.render()
+    e.close()
+    assert depth.shape == (60, 80) and depth.dtype == np.float32
+    assert 0.1 < float(np.median(depth)) < 10.0  # the room, metres away, not a blank buffer

@@ -149,7 +149,7 @@ def test_harder_difficulty_has_more_noise_in_the_eeg():
 
 @pytest.mark.parametrize("bad", [dict(n_subjects=0), dict(difficulty="medium"),
                                  dict(event_frames=(30, 20)), dict(operating_frames=(50, 60)),
-                                 dict(seed=-1)])
+                                 dict(seed=-1), dict(keep_margin=-1)])
 def test_bad_config_is_a_value_error(bad):
     with pytest.raises(ValueError, match="SurgeonConfig"):
         SurgeonConfig(**bad)
@@ -168,3 +168,53 @@ def test_a_subjects_trials_do_not_depend_on_how_many_subjects_the_corpus_has():
     small, _ = SyntheticSurgeon(SurgeonConfig(n_subjects=2, n_trials=1)).trial("S02", 3)
     full, _ = SyntheticSurgeon().trial("S02", 3)
     assert np.array_equal(small.signals, full.signals, equal_nan=True)
+
+
+PINNED = "399f7d7e0a0c519fa679ad354a63cc72da874909642b85ba1815cbbe9312e8ad"
+
+
+def _fingerprint(surgeon: SyntheticSurgeon) -> str:
+    """sha256 of every trial's events, spoken names and signals in sensor resolution units."""
+    import hashlib
+
+    steps = surgeon.config.sensors.resolution.steps()
+    h = hashlib.sha256()
+    for subject in surgeon.subject_ids:
+        for trial in range(1, surgeon.config.n_trials + 1):
+            rec, events, said = surgeon.trial_with_speech(subject, trial)
+            units = np.where(np.isnan(rec.signals), -2.0**40, np.round(rec.signals / steps))
+            h.update(units.astype(np.int64).tobytes())
+            h.update(repr([(e.start, e.end, e.label, e.instrument) for e in events]).encode())
+            h.update(repr(sorted(said.items())).encode())
+    return h.hexdigest()
+
+
+def test_the_generator_reproduces_its_pinned_fingerprint():
+    # Pinned before the surgeon was split into modules (issue 10): any change to the stream,
+    # even one draw moved, changes this hash. Regenerate it only for an intended model change.
+    assert _fingerprint(SyntheticSurgeon(SurgeonConfig(n_subjects=2, n_trials=1))) == PINNED
+
+
+def test_requests_named_aloud_follow_the_subjects_speech_habit():
+    s = SyntheticSurgeon(SurgeonConfig(n_subjects=3, n_trials=2))
+    for subject in s.subject_ids:
+        st = s.style(subject)
+        named = total = 0
+        for trial in (1, 2):
+            _, events, said = s.trial_with_speech(subject, trial)
+            gives = [e for e in events if e.label == "give"]
+            assert set(said) <= {e.start for e in gives}
+            named, total = named + len(said), total + len(gives)
+            assert all(12 <= said[e.start] <= 46 for e in gives if e.start in said)
+        # P(named) = p_speech + (1 - p_speech) * p_verbal_only; 20-40 requests: a loose band
+        p = st.p_speech + (1 - st.p_speech) * st.p_verbal_only
+        assert abs(named / total - p) < 0.3
+
+
+def test_distractor_kinds_must_be_the_five_the_model_draws_with_a_probability_vector():
+    from or_env.surgeon.behaviour import Distractors
+
+    with pytest.raises(ValueError, match="keep_kinds"):
+        Distractors(keep_kinds=("glance", "talk", "reach", "pause", "wave"))
+    with pytest.raises(ValueError, match="keep_kind_probs"):
+        Distractors(keep_kind_probs=(0.5, 0.5, 0.5, 0.0, 0.0))

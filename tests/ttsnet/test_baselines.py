@@ -356,9 +356,9 @@ def test_bad_prediction_input_is_a_clear_value_error(name, fitted, toy):
 
 def test_bad_parameters_are_clear_value_errors(toy, snn_model):
     (X, y, _), _ = toy
-    with pytest.raises(ValueError, match="n_states must be a positive integer"):
+    with pytest.raises(ValueError, match=r"'n_states' parameter of HMMTurnClassifier must be an int in the range \[1, inf\)"):
         HMMTurnClassifier(n_states=0).fit(X, y)
-    with pytest.raises(ValueError, match="Jaccard threshold must lie in"):
+    with pytest.raises(ValueError, match=r"'threshold' parameter of SNNPNGClassifier must be a float in the range \(0.0, 1.0\]"):
         SNNPNGClassifier(snn_model, threshold=1.5).fit(X, y)
     with pytest.raises(ValueError, match="snn_model: a fitted TTSNetClassifier is needed"):
         SNNPNGClassifier().fit(X, y)

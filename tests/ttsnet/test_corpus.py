@@ -95,6 +95,51 @@ def test_corpus_without_signals_loads_for_next_instrument_prediction(tmp_path):
     assert c.instrument_sequences()[("P1", 1)] == ["clamp"]
 
 
+def write_events_only(tmp_path, rows, instruments=("knife", "clamp")):
+    """An events-only corpus: meta.json with no channels, events.csv, no signals.csv."""
+    d = tmp_path / "events_only"
+    d.mkdir(parents=True)
+    (d / "meta.json").write_text(json.dumps({"rate_hz": 20, "channels": [],
+                                             "instruments": list(instruments)}))
+    (d / "events.csv").write_text("subject,trial,start_frame,end_frame,label,instrument\n"
+                                  + "\n".join(rows) + "\n")
+    return d
+
+
+def test_an_events_only_corpus_loads_with_no_channels_and_no_recordings(tmp_path):
+    d = write_events_only(tmp_path, ["A,1,0,5,give,knife", "A,1,5,9,keep,", "B,1,0,5,give,clamp"])
+    c = load_corpus(d)
+    assert c.events_only and c.channels == [] and c.recordings == {}
+    assert c.instrument_sequences() == {("A", 1): ["knife"], ("B", 1): ["clamp"]}
+    save_corpus(c, tmp_path / "again")
+    assert not (tmp_path / "again" / "signals.csv").exists()
+
+
+def test_an_events_only_corpus_with_a_signals_file_is_an_error(tmp_path):
+    d = write_events_only(tmp_path, ["A,1,0,5,give,knife"])
+    (d / "signals.csv").write_text("subject,trial,frame\nA,1,0\n")
+    with pytest.raises(ValueError, match="lists no channels .*remove signals.csv"):
+        load_corpus(d, signals=False)
+
+
+def test_events_only_check_names_overlaps_unknown_instruments_and_silent_subjects(tmp_path,
+                                                                                 capsys):
+    from ornurse.cli import main
+
+    cases = [(["A,1,0,5,give,knife", "A,1,3,8,give,clamp", "B,1,0,5,give,knife"],
+              "overlaps [0, 5)"),
+             (["A,1,0,5,give,knife", "B,1,0,5,give,scalpel"], "unknown instrument 'scalpel'"),
+             (["A,1,0,5,give,knife", "A,1,5,9,give,clamp", "B,1,0,5,keep,"],
+              "subject 'B' has no instrument requests")]
+    for k, (rows, message) in enumerate(cases):
+        d = write_events_only(tmp_path / str(k), rows)
+        assert main(["corpus", "check", str(d), "--events-only"]) == 2
+        assert message in capsys.readouterr().err
+    good = write_events_only(tmp_path / "good", ["A,1,0,5,give,knife", "B,1,0,5,give,clamp"])
+    assert main(["corpus", "check", str(good), "--events-only"]) == 0
+    assert "(no signals.csv)" in capsys.readouterr().out
+
+
 def test_signals_false_skips_signals_even_if_present(tmp_path):
     c = load_corpus(write(tmp_path), signals=False)
     assert c.recordings == {}

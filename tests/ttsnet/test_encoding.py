@@ -36,9 +36,9 @@ def test_quantizer_fits_percentiles_1_and_99_of_training_frames():
 
 def test_quantizer_rejects_wrong_width_and_nan():
     q = PercentileQuantizer().fit([np.zeros((5, 2)) + np.arange(5)[:, None]])
-    with pytest.raises(ValueError, match="3 features, the quantizer was fitted on 2"):
+    with pytest.raises(ValueError, match="item 0 has 3 channels, fitted with 2"):
         q.transform([np.zeros((4, 3))])
-    with pytest.raises(ValueError, match="event 0: contains NaN"):
+    with pytest.raises(ValueError, match="item 0 contains NaN"):
         q.transform([np.full((4, 2), np.nan)])
 
 

@@ -6,7 +6,8 @@ from sklearn.base import clone
 from sklearn.metrics import f1_score
 from sklearn.pipeline import Pipeline
 
-from ttsnet.model import TTSNetClassifier
+from ttsnet.filters import FeatureSpec
+from ttsnet.model import PAPER_PARAMS, TTSNetClassifier
 from ttsnet.preprocess import make_preprocessor
 
 FAST = dict(n_features=2, n_presentations=40, n_bins=10, cv=3, random_state=0)
@@ -39,10 +40,30 @@ def test_learns_a_separable_toy_problem(fitted):
     assert f1_score(y, model.predict(X)) >= 0.9
 
 
-def test_predict_proba_rows_are_probabilities(fitted):
-    model, X, _ = fitted
+def test_predict_proba_rows_are_probabilities_for_the_paper_head():
+    X, y = toy_events(20)
+    model = TTSNetClassifier(**dict(FAST, **PAPER_PARAMS)).fit(X, y)
     p = model.predict_proba(X[:5])
     assert p.shape == (5, 2) and np.allclose(p.sum(axis=1), 1.0)
+
+
+def test_a_thresholded_head_predicts_give_where_its_score_is_non_negative(fitted):
+    model, X, _ = fitted
+    scores = model.decision_function(X, tau=0.3)
+    assert np.array_equal(model.predict(X, tau=0.3), model.classes_[(scores >= 0).astype(int)])
+    with pytest.raises(ValueError, match="gives no probabilities"):
+        model.predict_proba(X)
+
+
+def test_inner_folds_choose_bins_and_networks_among_the_candidates():
+    X, y = toy_events()
+    groups = np.arange(len(X)) % 4
+    model = TTSNetClassifier(**FAST, bin_counts=(5, 25), feature_counts=(1, 2)).fit(X, y, groups=groups)
+    table = model.head_choice_.table
+    assert {(r["n_bins"], r["n_networks"]) for r in table} == {(5, 1), (5, 2), (25, 1), (25, 2)}
+    best = max(table, key=lambda r: r["inner_f1"])
+    assert model.head_choice_.inner_f1 == best["inner_f1"]
+    assert model.decision_function(X).shape == (len(X),)
 
 
 def test_string_labels_are_returned_as_given():
@@ -73,7 +94,7 @@ def test_same_seed_gives_same_predictions_and_weights():
     a = TTSNetClassifier(**FAST).fit(X, y)
     b = TTSNetClassifier(**FAST).fit(X, y)
     assert np.array_equal(a.networks_[0].weights, b.networks_[0].weights)
-    assert np.array_equal(a.predict_proba(X), b.predict_proba(X))
+    assert np.array_equal(a.decision_function(X), b.decision_function(X))
     c = TTSNetClassifier(**dict(FAST, random_state=1)).fit(X, y)
     assert not np.array_equal(a.networks_[0].weights, c.networks_[0].weights)
 
@@ -82,15 +103,26 @@ def test_save_and_load_give_identical_predictions(fitted, tmp_path):
     model, X, _ = fitted
     model.save(tmp_path / "m")
     loaded = TTSNetClassifier.load(tmp_path / "m")
-    assert np.array_equal(model.predict_proba(X, tau=0.3), loaded.predict_proba(X, tau=0.3))
+    assert np.array_equal(model.decision_function(X, tau=0.3), loaded.decision_function(X, tau=0.3))
     assert not list((tmp_path / "m").glob("*.pkl"))
 
 
-def test_prefix_mode_normalises_each_network_over_the_prefix_window(fitted):
-    model, X, _ = fitted
+def test_total_norm_makes_each_network_descriptor_sum_to_one_over_the_prefix_window():
+    X, y = toy_events(20)
+    model = TTSNetClassifier(**FAST, nhnf_norm="total").fit(X, y)
     d = model.descriptors(X[:4], tau=0.2, mode="prefix").reshape(4, model.n_features, model.n_bins)
     sums = d.sum(axis=2)
     assert np.all(np.isclose(sums, 1.0) | np.isclose(sums, 0.0))
+
+
+def test_window_norm_counts_spikes_per_ms_of_the_prefix_window(fitted):
+    model, X, _ = fitted
+    spikes, t_end = model.responses(X[:4], tau=0.2, mode="prefix")
+    d = model.descriptors(X[:4], tau=0.2, mode="prefix").reshape(4, model.n_features, model.n_bins)
+    for i in range(4):
+        times, _ = spikes[0].spikes(i)
+        assert d[i, 0].sum() == pytest.approx(np.count_nonzero(times < t_end[i]) / t_end[i])
+    assert t_end.tolist() == [5 * int(np.ceil(0.2 * len(x) - 1e-9)) for x in X[:4]]
 
 
 def test_continue_mode_at_tau_equals_feeding_the_truncated_event(fitted):
@@ -101,10 +133,73 @@ def test_continue_mode_at_tau_equals_feeding_the_truncated_event(fitted):
                           model.descriptors([event[:k]], tau=1.0, mode="continue"))
 
 
-def test_train_taus_adds_partial_events_to_the_training_set():
+def test_the_head_trains_on_every_event_at_every_train_tau():
     X, y = toy_events(20)
-    model = TTSNetClassifier(**FAST, train_taus=(0.3, 0.6)).fit(X, y)
+    model = TTSNetClassifier(**FAST, train_taus=(0.3, 0.6, 1.0)).fit(X, y)
     assert model.train_descriptors_.shape[0] == 3 * len(X)
+    assert sorted(model.head_choice_.thresholds) == [0.3, 0.6, 1.0]
+
+
+def _with_new_future(X, tau, seed=5):
+    """The same events with every frame after the first ceil(tau L) replaced by noise."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for x in X:
+        k = int(np.ceil(tau * len(x) - 1e-9))
+        x = x.copy()
+        x[k:] = rng.normal(0.0, 3.0, size=x[k:].shape)
+        out.append(x)
+    return out
+
+
+@pytest.mark.parametrize("mode", ["prefix", "continue"])
+def test_frames_after_the_prefix_change_nothing_at_that_tau(fitted, mode):
+    model, X, _ = fitted
+    changed = _with_new_future(X, 0.3)
+    assert np.array_equal(model.descriptors(X, tau=0.3, mode=mode),
+                          model.descriptors(changed, tau=0.3, mode=mode))
+    assert np.array_equal(model.predict(X, tau=0.3, mode=mode), model.predict(changed, tau=0.3, mode=mode))
+    assert not np.array_equal(model.descriptors(X, tau=1.0, mode=mode),
+                              model.descriptors(changed, tau=1.0, mode=mode))
+
+
+def test_centred_filters_let_the_future_into_a_prefix():
+    X, y = toy_events(20)
+    specs = [FeatureSpec(0, "gabor_1")]
+    model = TTSNetClassifier(**dict(FAST, n_features=1), filter_mode="centred", feature_specs=specs).fit(X, y)
+    changed = _with_new_future(X, 0.3)
+    assert not np.array_equal(model.descriptors(X, tau=0.3, mode="prefix"),
+                              model.descriptors(changed, tau=0.3, mode="prefix"))
+
+
+def test_lead_in_frames_warm_the_filters_and_are_never_encoded():
+    X, y = toy_events(20)
+    rng = np.random.default_rng(3)
+    history = [np.vstack([rng.normal(size=(31, 3)), x]) for x in X]
+    model = TTSNetClassifier(**FAST, lead_in=31).fit(history, y)
+    spikes, t_end = model.responses(history, tau=1.0, mode="prefix")
+    assert t_end.tolist() == [5 * len(x) for x in X]
+    with pytest.raises(ValueError, match="after 31 lead-in frames"):
+        model.predict([np.zeros((31, 3))])
+
+
+def test_without_a_network_the_descriptor_is_the_input_level_histogram():
+    X, y = toy_events(20)
+    model = TTSNetClassifier(**FAST, use_network=False).fit(X, y)
+    assert model.networks_ == []
+    levels = model.quantizer_.transform(model._features(X[:3]))
+    d = model.descriptors(X[:3], tau=1.0).reshape(3, model.n_features, model.n_bins)
+    for i, lv in enumerate(levels):
+        # contiguous mapping: bin b of 10 over 250 neurons = levels 5b .. 5b + 4, 5 stimuli a frame
+        counts = np.bincount(lv[:, 0] // 5, minlength=10) * 5
+        assert d[i, 0] == pytest.approx(counts / (5 * len(lv)))
+
+
+def test_the_paper_configuration_predicts_by_platt_argmax():
+    X, y = toy_events()
+    model = TTSNetClassifier(**dict(FAST, **PAPER_PARAMS)).fit(X, y)
+    p = model.predict_proba(X)
+    assert np.array_equal(model.predict(X), model.classes_[np.argmax(p, axis=1)])
 
 
 def test_wrong_channel_count_between_fit_and_predict(fitted):
@@ -137,9 +232,9 @@ def test_tau_outside_unit_interval_is_rejected(fitted, tau):
 
 
 @pytest.mark.parametrize("param,value,message", [
-    ("classifier", "knn", "classifier must be one of"),
-    ("partial_mode", "middle", "partial_mode must be one of"),
-    ("n_bins", 0, "n_bins must be a positive integer"),
+    ("classifier", "knn", "'classifier' parameter of TTSNetClassifier must be a str among"),
+    ("partial_mode", "middle", "'partial_mode' parameter of TTSNetClassifier must be a str among"),
+    ("n_bins", 0, r"'n_bins' parameter of TTSNetClassifier must be an int in the range \[1, inf\)"),
 ])
 def test_bad_parameters_are_rejected_at_fit(param, value, message):
     X, y = toy_events(10)

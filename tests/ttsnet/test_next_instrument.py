@@ -1,4 +1,5 @@
-"""Next-instrument prediction: trigram observations, per-instrument HMMs, baselines, online use."""
+"""Next-instrument prediction: trigram observations, per-instrument HMMs, baselines, the
+leave-one-subject-out harness, online use of the HMMs and the ``objects`` command."""
 
 from __future__ import annotations
 
@@ -213,7 +214,7 @@ def test_any_id_array_gives_probabilities_or_a_clear_value_error(fitted, rows):
 
 def test_non_integer_or_nan_ids_are_value_errors(fitted):
     for bad in ([[0, 0, 1.5]], [[0, np.nan, 1]], [["a", "b", "c"]], [0, 1, 2]):
-        with pytest.raises(ValueError, match="X must"):
+        with pytest.raises(ValueError, match="X must|X contains NaN|Expected 2D array|strings"):
             fitted.predict(bad)
 
 
@@ -242,7 +243,7 @@ def test_an_invalid_parameter_is_a_value_error_naming_it(param):
 
 
 def test_mismatched_or_negative_observations_are_value_errors():
-    with pytest.raises(ValueError, match=r"y must have shape \(2,\)"):
+    with pytest.raises(ValueError, match=r"inconsistent numbers of samples: \[2, 1\]"):
         InstrumentHMM().fit([[0, 0, 0], [0, 0, 1]], [1])
     with pytest.raises(ValueError, match="negative"):
         InstrumentHMM().fit([[0, -1, 0]], [1])
@@ -280,7 +281,8 @@ def test_the_predictor_rejects_unknown_instrument_names(predictor):
 def test_an_instrument_never_requested_in_training_gets_probability_zero():
     corpus = procedure_corpus(n_subjects=2, n_trials=1)
     corpus.instruments = TOOLS + ["retractor"]
-    predictor = NextInstrumentPredictor.from_corpus(corpus, random_state=0, **FAST)
+    predictor = NextInstrumentPredictor.from_corpus(corpus, method="hmm", random_state=0, **FAST)
+    assert predictor.method == "hmm"
     assert predictor.probabilities(["scalpel"])["retractor"] == 0.0
     assert predictor.probabilities(["retractor"])["forceps"] > 0.0  # unseen history: no crash
 
@@ -336,18 +338,22 @@ def test_two_subjects_train_each_fold_on_one_subject_with_defined_fallbacks():
 def test_results_do_not_depend_on_the_number_of_jobs():
     corpus = make_corpus({(f"S{s}", t): list(np.random.default_rng(10 * s + t).choice(TOOLS, 9))
                           for s in range(3) for t in range(2)})
-    args = dict(methods=["hmm", "decision_tree"], seed=3, hmm_params=FAST)
+    args = dict(methods=["hmm", "decision_tree", "robot"], seed=3, hmm_params=FAST)
     one = evaluate_next_instrument(corpus, n_jobs=1, **args)
     two = evaluate_next_instrument(corpus, n_jobs=2, **args)
-    assert one["methods"] == two["methods"]
+
+    def scores(result):  # CPU time is a measurement, not a result
+        return {m: {k: v for k, v in entry.items() if k != "cpu_s"}
+                for m, entry in result["methods"].items()}
+    assert scores(one) == scores(two)
 
 
 # ----------------------------------------------------------------------------------------- CLI
 
-def write_corpus_files(directory, sequences, instruments=TOOLS) -> None:
+def write_corpus_files(directory, sequences, instruments=TOOLS, channels=("a", "b")) -> None:
     directory.mkdir()
     (directory / "meta.json").write_text(json.dumps(
-        {"rate_hz": 20, "channels": ["a", "b"], "instruments": instruments}))
+        {"rate_hz": 20, "channels": list(channels), "instruments": instruments}))
     lines = ["subject,trial,start_frame,end_frame,label,instrument"]
     for (subject, trial), names in sequences.items():
         for k, name in enumerate(names):
@@ -363,12 +369,28 @@ def test_objects_command_writes_every_method_from_meta_and_events_only(tmp_path,
     assert main(["objects", str(corpus_dir), "--out", str(out), "--seed", "1"]) == 0
     results = json.loads(out.read_text())
     assert list(results["methods"]) == list(METHODS)
+    assert results["oversample"] is False and "without over-sampling" in results["protocol"]
     for entry in results["methods"].values():
-        assert set(entry) == {"median", "mad", "folds"}
-        assert [set(f) for f in entry["folds"]] == [{"subject", "f1"}] * 3
+        assert {"median", "mad", "top1", "top2", "log_loss", "brier", "ece", "folds"} <= set(entry)
+        assert [set(f) for f in entry["folds"]] == [{"subject", "f1", "top1", "log_loss"}] * 3
         assert [f["subject"] for f in entry["folds"]] == ["P0", "P1", "P2"]
     assert results["methods"]["hmm"]["median"] == 1.0
-    assert "| hmm | 1.000 | 0.000 | 3 |" in capsys.readouterr().out
+    assert results["methods"]["robot"]["top1"] == 1.0
+    out = capsys.readouterr().out
+    assert "protocol: Table 3 methods trained without over-sampling" in out
+    assert "| HMM (per instrument) | 1.000 +- 0.000 | 1.000 | 1.000 |" in out
+
+
+def test_objects_command_paper_flag_over_samples_the_table3_methods(tmp_path):
+    corpus_dir = tmp_path / "corpus"
+    write_corpus_files(corpus_dir, {(f"P{s}", t): PROCEDURE for s in range(2) for t in range(2)},
+                       channels=[])
+    out = tmp_path / "objects.json"
+    assert main(["objects", str(corpus_dir), "--out", str(out), "--paper",
+                 "--methods", "naive_bayes,robot"]) == 0
+    results = json.loads(out.read_text())
+    assert results["oversample"] is True and results["protocol"].startswith("paper")
+    assert list(results["methods"]) == ["naive_bayes", "robot"]
 
 
 @pytest.mark.parametrize("sequences, message", [

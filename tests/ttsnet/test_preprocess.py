@@ -145,7 +145,7 @@ def test_transform_rejects_wrong_channel_count_clearly():
 
 
 def test_unknown_znorm_mode_is_a_value_error():
-    with pytest.raises(ValueError, match="mode must be one of"):
+    with pytest.raises(ValueError, match="'mode' parameter of ZNormalizer must be a str among"):
         ZNormalizer(mode="median").fit([np.zeros((3, 1))])
 
 

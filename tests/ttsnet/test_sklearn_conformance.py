@@ -22,7 +22,8 @@ from ttsnet.preprocess import DropoutFiller, EWMASmoother, ZNormalizer
 from ttsnet.quantize import PercentileQuantizer
 
 # Rows of a 2-D input are consecutive frames of one recording: these steps carry state from
-# frame to frame, so reordering or splitting the rows changes the output by design.
+# frame to frame, so reordering or splitting the rows changes the output by design. (The
+# dropout filler carries state too, but only through NaN, which these checks never feed it.)
 _TIME_ORDERED = {
     "check_methods_sample_order_invariance": "rows are time-ordered frames; the step is causal "
                                              "and carries state from one frame to the next",
@@ -32,7 +33,7 @@ _TIME_ORDERED = {
 
 
 def _expected_failures(estimator):
-    if isinstance(estimator, (DropoutFiller, EWMASmoother)) or (
+    if isinstance(estimator, EWMASmoother) or (
             isinstance(estimator, ZNormalizer) and estimator.mode == "causal"):
         return _TIME_ORDERED
     if isinstance(estimator, ZNormalizer) and estimator.mode == "recording":

@@ -50,7 +50,7 @@ from sklearn.utils._param_validation import Interval
 from sklearn.utils.validation import check_is_fitted
 
 from ttsnet.baselines.inputs import check_events, encode_labels, observed_prefixes
-from ttsnet.estimator_tags import event_list_tags
+from ttsnet.sklearn_api import event_list_tags
 from ttsnet.hmm_logging import quiet_hmmlearn
 from ttsnet.report import jsonable
 from ttsnet.errors import InputError
@@ -251,6 +251,11 @@ class HMMTurnClassifier(ClassifierMixin, BaseEstimator):
     def predict_at(self, events: Sequence[np.ndarray], tau: float) -> np.ndarray:
         """The evaluation protocol's entry point: :meth:`predict` on the first ``tau``."""
         return self.predict(events, tau)
+
+    def scores_at(self, events: Sequence[np.ndarray], tau: float) -> np.ndarray:
+        """Give score for the ROC AUC: log P(prefix | give) - log P(prefix | keep)."""
+        ll = self.log_likelihoods(events, tau)
+        return ll[:, 1] - ll[:, 0]
 
     # ------------------------------------------------------------------ fitting
     def _split(self, n: int, groups) -> tuple[np.ndarray, np.ndarray]:

@@ -55,7 +55,7 @@ from sklearn.utils._param_validation import Interval
 from sklearn.utils.validation import check_is_fitted
 
 from ttsnet.baselines.inputs import check_events, encode_labels, observed_prefixes
-from ttsnet.estimator_tags import event_list_tags
+from ttsnet.sklearn_api import event_list_tags
 from ttsnet.errors import InputError
 
 FEATURE_NAMES = ("MO", "AM", "FQ", "MIN", "MAX", "AMP", "DUR", "SLO", "INT1", "INT2", "MEAN")
@@ -166,6 +166,10 @@ class IshiiClassifier(ClassifierMixin, BaseEstimator):
     def predict_at(self, events: Sequence[np.ndarray], tau: float) -> np.ndarray:
         """The evaluation protocol's entry point: :meth:`predict` on the first ``tau``."""
         return self.predict(events, tau)
+
+    def scores_at(self, events: Sequence[np.ndarray], tau: float) -> np.ndarray:
+        """Give score for the ROC AUC: the SVM's decision value."""
+        return self.svm_.decision_function(self.scaler_.transform(self.features(events, tau)))
 
     def _features(self, X: list[np.ndarray]) -> np.ndarray:
         return np.stack([ishii_features(self.normalise(x)).ravel() for x in X])

@@ -54,7 +54,7 @@ from sklearn.utils.validation import check_is_fitted
 
 from ttsnet.baselines.inputs import check_events, encode_labels
 from ttsnet.encoding import prefix_length
-from ttsnet.estimator_tags import event_list_tags
+from ttsnet.sklearn_api import event_list_tags
 from ttsnet.model import PARTIAL_MODES
 from ttsnet.errors import InputError
 
@@ -370,22 +370,34 @@ class SNNPNGClassifier(ClassifierMixin, BaseEstimator):
 
 class SNNPNGMethod:
     """The evaluation protocol's view of a fitted :class:`SNNPNGClassifier`: the first call
-    predicts the held-out events for every tau of the protocol at once (one simulation in
-    "prefix" mode) and later calls on the same events list are answered from that."""
+    scores the held-out events for every tau of the protocol at once (one simulation in
+    "prefix" mode) and later calls on the same events list are answered from that. It is
+    handed the events with their lead-in, as its TTSNet was trained on them."""
+
+    wants_context = True
 
     def __init__(self, model: SNNPNGClassifier, taus: Sequence[float]):
         self.model = model
         self.taus = tuple(float(t) for t in taus)
         self._events = None
-        self._labels: dict[float, np.ndarray] = {}
+        self._similarities: dict[float, np.ndarray] = {}
 
-    def predict_at(self, events: Sequence[np.ndarray], tau: float) -> np.ndarray:
+    def _at(self, events: Sequence[np.ndarray], tau: float) -> np.ndarray:
         if events is not self._events:  # holding the list keeps its identity unambiguous
             self._events = events
-            self._labels = dict(zip(self.taus, self.model.predict_at_taus(events, self.taus)))
-        if float(tau) in self._labels:
-            return self._labels[float(tau)]
-        return self.model.predict(events, tau)
+            self._similarities = dict(zip(self.taus, self.model.similarities_at(events, self.taus)))
+        if float(tau) not in self._similarities:
+            self._similarities[float(tau)] = self.model.similarities(events, tau)
+        return self._similarities[float(tau)]
+
+    def predict_at(self, events: Sequence[np.ndarray], tau: float) -> np.ndarray:
+        s = self._at(events, tau)
+        return self.model.classes_[(s[:, 1] > s[:, 0]).astype(np.int64)]
+
+    def scores_at(self, events: Sequence[np.ndarray], tau: float) -> np.ndarray:
+        """Give score: mean similarity to the give templates minus that to the keep ones."""
+        s = self._at(events, tau)
+        return s[:, 1] - s[:, 0]
 
 
 def draw_templates(y: np.ndarray, n_templates: int, seed: int) -> np.ndarray:
@@ -404,5 +416,5 @@ def snn_png_method(context) -> SNNPNGMethod:
     """Factory for :data:`ttsnet.evaluate.METHODS`: the fold's shared TTSNet SNN group."""
     data = context.data
     model = SNNPNGClassifier(context.ttsnet(), random_state=context.config.seed).fit(
-        data.train_events, data.train_labels)
+        data.train_context, data.train_labels)
     return SNNPNGMethod(model, context.config.taus)

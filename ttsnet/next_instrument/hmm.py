@@ -188,7 +188,7 @@ class InstrumentHMM(ClassifierMixin, BaseEstimator):
 
         ``groups`` (n,) names the subject of each row; it drives the validation split.
         """
-        X, y = validate_data(self, X, y, dtype=None)
+        X, y = validate_data(self, X, y, dtype="numeric")
         X = integer_ids(X, "X")
         check_classification_targets(y)
         if groups is not None:
@@ -289,7 +289,7 @@ class InstrumentHMM(ClassifierMixin, BaseEstimator):
     def log_likelihoods(self, X: Any) -> np.ndarray:
         """(n, n_classes) log-likelihood of each row under each class's HMM."""
         check_is_fitted(self, "hmms_")
-        X = integer_ids(validate_data(self, X, dtype=None, reset=False), "X")
+        X = integer_ids(validate_data(self, X, dtype="numeric", reset=False), "X")
         if X.max() >= self.n_symbols_:
             raise InputError(f"symbol {X.max()} is outside the alphabet 0..{self.n_symbols_ - 1} "
                              f"this model was fitted with")

@@ -1,0 +1,260 @@
+"""Table 3 and the robot's next-instrument model: leave-one-subject-out prediction of the next
+requested instrument, with the Bayes limit of the synthetic surgeon's grammar.
+
+``ttsnet.next_instrument.evaluate_next_instrument`` scores the six Table 3 methods (the
+paper's protocol over-samples their training classes; ``no_oversampling`` trains them on the
+classes as they come), the back-off trigram count table (``counts``) and the robot's calibrated
+n-gram (``robot``). The corpus is read as an events-only corpus: the default synthetic corpus is
+written without its channels and signals and read back, so only meta.json and events.csv count.
+
+The Bayes limit: no predictor that sees only the trial's requests so far can beat the grammar's
+own predictive distribution P(next | every request so far) for a new subject, whose habits are
+unknown (drawn from the population, or_env/procedure.py). It is estimated by Monte Carlo:
+``bayes_trials`` trials, each from a freshly drawn subject, give the table of next-request
+frequencies of every prefix; that table then predicts the corpus's requests (``bayes`` in the
+table, same folds) and ``bayes_trials // 5`` fresh Monte Carlo trials (its expectation).
+Written as ``table3.{json,md,png}`` (paper protocol) or ``next_instrument.{json,md,png}``.
+"""
+
+from __future__ import annotations
+
+import json
+import tempfile
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ornurse.experiments.corpora import experiment_corpus, machine
+from ttsnet.corpus import Corpus, load_corpus, save_corpus
+from ttsnet.errors import InputError
+from ttsnet.next_instrument import (
+    METHODS,
+    evaluate_next_instrument,
+    log_loss,
+    score_predictions,
+    top_k_accuracy,
+    weighted_f1,
+)
+
+LABELS = {"hmm": "HMM (per instrument)", "naive_bayes": "Naive Bayes", "linear_svm": "Linear SVM",
+          "rbf_svm": "RBF SVM", "decision_tree": "Decision tree", "random_forest": "Random forest",
+          "counts": "Back-off trigram counts", "robot": "Robot (calibrated n-gram)",
+          "bayes": "Bayes limit (true grammar)"}
+# Weighted F1 on the paper's recordings (Zhou & Wachs, Table 3); the paper gives a spread only
+# for the HMM.
+PAPER = {"hmm": "0.932 +- 0.010", "decision_tree": "0.900", "random_forest": "0.899",
+         "rbf_svm": "0.888", "linear_svm": "0.877", "naive_bayes": "0.766"}
+
+
+@dataclass(frozen=True)
+class Table3Config:
+    corpus: Path | None = field(default=None, metadata={
+        "help": "corpus directory, meta.json + events.csv (default: the synthetic default corpus)"})
+    no_oversampling: bool = field(default=False, metadata={
+        "help": "train the Table 3 methods without the paper's random over-sampling"})
+    methods: tuple[str, ...] = field(default=METHODS, metadata={"help": "methods"})
+    jobs: int = field(default=2, metadata={"help": "folds run in parallel"})
+    seed: int = field(default=0, metadata={"help": "random seed"})
+    bayes_trials: int = field(default=100_000, metadata={
+        "help": "Monte Carlo trials of the grammar for the Bayes limit (synthetic corpus only)"})
+
+
+CONFIG = Table3Config
+
+
+def events_only(corpus: Corpus) -> Corpus:
+    """``corpus`` without channels and recordings (its events alone)."""
+    return Corpus(corpus.rate_hz, [], list(corpus.instruments), list(corpus.events))
+
+
+def run_table3(config: Table3Config = Table3Config()) -> dict:
+    """Evaluate every method of ``config`` (and the Bayes limit on the synthetic corpus)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        path = config.corpus
+        corpus, note = experiment_corpus(path, config.seed, signals=False)
+        if path is None:
+            path = Path(tmp) / "corpus"
+            save_corpus(events_only(corpus), path)  # read back: meta.json + events.csv suffice
+        corpus = load_corpus(path, signals=False)
+        started_on = machine()
+        results = evaluate_next_instrument(corpus, methods=config.methods, seed=config.seed,
+                                           n_jobs=config.jobs,
+                                           oversample=not config.no_oversampling, progress=True)
+    results.update(corpus_note=note, machine=started_on, n_jobs=config.jobs)
+    if config.corpus is None and config.bayes_trials > 0:
+        results["bayes_limit"] = bayes_limit(corpus, config.bayes_trials, config.seed)
+    return results
+
+
+def bayes_limit(corpus: Corpus, n_trials: int, seed: int) -> dict:
+    """The synthetic grammar's predictive distribution, by Monte Carlo, scored on ``corpus``
+    (leave-one-subject-out folds are moot: it is not trained on the corpus) and on fresh
+    Monte Carlo trials."""
+    from or_env.procedure import sample_preferences, sample_requests
+    from or_env.surgeon import SurgeonConfig
+
+    grammar = SurgeonConfig().grammar
+    ids = {name: i for i, name in enumerate(corpus.instruments)}
+    rng = np.random.default_rng([seed, 2026])
+
+    def trial() -> list[int]:
+        names = sample_requests(rng, sample_preferences(rng, grammar), grammar)
+        missing = [n for n in names if n not in ids]
+        if missing:
+            raise InputError(f"the grammar requests {missing}, not in the corpus instruments")
+        return [ids[n] for n in names]
+
+    table: dict[tuple[int, ...], np.ndarray] = defaultdict(lambda: np.zeros(len(ids)))
+    for _ in range(n_trials):
+        seq = trial()
+        for k, target in enumerate(seq):
+            table[tuple(seq[:k])][target] += 1
+    uniform = np.full(len(ids), 1.0 / len(ids))
+
+    def predict(seqs: list[list[int]]) -> tuple[np.ndarray, np.ndarray]:
+        rows = [table[tuple(s[:k])] / table[tuple(s[:k])].sum() if tuple(s[:k]) in table
+                else uniform for s in seqs for k in range(len(s))]
+        return np.asarray(rows), np.asarray([t + 1 for s in seqs for t in s])
+
+    sequences = corpus.instrument_sequences()
+    keys = [k for k, names in sequences.items() if names]
+    proba, y = predict([[ids[n] for n in sequences[k]] for k in keys])
+    groups = np.asarray([k[0] for k in keys for _ in sequences[k]])
+    fresh_proba, fresh_y = predict([trial() for _ in range(max(1, n_trials // 5))])
+    return {"monte_carlo_trials": n_trials, "prefixes": len(table),
+            "corpus": score_predictions(proba, y, groups, sorted(set(groups))),
+            "expected": {"trials": max(1, n_trials // 5), "requests": int(fresh_y.size),
+                         "top1": top_k_accuracy(fresh_proba, fresh_y, 1),
+                         "top2": top_k_accuracy(fresh_proba, fresh_y, 2),
+                         "f1_weighted": weighted_f1(fresh_proba, fresh_y),
+                         "log_loss": log_loss(fresh_proba, fresh_y)}}
+
+
+def method_table(results: dict) -> str:
+    """One row per method: weighted F1 median +- MAD over folds (Table 3), pooled top-1/top-2
+    accuracy, log loss, Brier score, ECE and the commitments at p >= 0.9. Shared by
+    ``ornurse objects`` and this experiment's markdown."""
+    rows = dict(results["methods"])
+    if "bayes_limit" in results:
+        rows["bayes"] = results["bayes_limit"]["corpus"]
+    lines = ["| method | weighted F1 median +- MAD | pooled F1 | top-1 | top-2 | log loss | Brier | "
+             "ECE | p >= 0.9: share, right | CPU s |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for name, m in rows.items():
+        commit = m["commit"]
+        right = "-" if commit["accuracy"] is None else f"{commit['accuracy']:.3f}"
+        cpu = f"{m['cpu_s']:.0f}" if "cpu_s" in m else "-"
+        lines.append(f"| {LABELS.get(name, name)} | {m['median']:.3f} +- {m['mad']:.3f} | "
+                     f"{m['f1_pooled']:.3f} | {m['top1']:.3f} | {m['top2']:.3f} | "
+                     f"{m['log_loss']:.3f} | {m['brier']:.3f} | {m['ece']:.3f} | "
+                     f"{commit['coverage']:.2f}, {right} | {cpu} |")
+    return "\n".join(lines)
+
+
+def reliability_markdown(method: dict) -> str:
+    """The reliability table of one method: top-1 probability bins against observed accuracy."""
+    lines = ["| top-1 probability | requests | mean probability | right |", "|---|---|---|---|"]
+    for row in method["reliability"]:
+        if row["n"]:
+            lines.append(f"| {row['lo']:.1f}-{row['hi']:.1f} | {row['n']} | "
+                         f"{row['confidence']:.3f} | {row['accuracy']:.3f} |")
+    return "\n".join(lines)
+
+
+def markdown(results: dict) -> str:
+    corpus, m = results["corpus"], results["machine"]
+    lines = [f"`{results.get('command', '')}`", "",
+             f"{results['corpus_note']}, read as an events-only corpus (meta.json + events.csv): "
+             f"{corpus['requests']} instrument requests in {corpus['trials']} trials of "
+             f"{corpus['subjects']} subjects, {len(corpus['instruments'])} instruments. "
+             f"Protocol: **{results['protocol']}**. Leave-one-subject-out: weighted F1 per held-out "
+             f"subject, median +- MAD over the {corpus['subjects']} folds (Table 3); pooled "
+             f"weighted F1, top-1/top-2 accuracy, log loss (nats), Brier score, expected "
+             f"calibration error (10 bins of the top-1 probability) and the share of requests "
+             f"predicted with p >= 0.9 with how often those were right, over all held-out "
+             f"requests pooled; CPU seconds over the {corpus['subjects']} folds. All methods together: "
+             f"{results['cpu_s']:.0f} s of CPU, {results['runtime_s']:.0f} s wall with "
+             f"n_jobs={results['n_jobs']} on {m['cores']} cores (load average {m['load_1min']:.1f} "
+             f"when it started).", "", method_table(results), ""]
+    table3 = [n for n in PAPER if n in results["methods"]]
+    if table3:
+        lines += ["Paper (real recordings, over-sampled), weighted F1: "
+                  + ", ".join(f"{LABELS[n]} {PAPER[n]}" for n in table3) + ".", ""]
+    if "hmm_convergence" in results:
+        conv = results["hmm_convergence"]
+        lines += [f"HMM Baum-Welch: {conv['not_converged']} of {conv['fits']} kept "
+                  f"per-instrument fits stopped at the iteration cap rather than on the tolerance.",
+                  ""]
+    if "robot_selection" in results:
+        chosen: dict[str, int] = {}
+        for fold in results["robot_selection"]:
+            key = (f"{fold['smoothing']}, context {fold['context']}"
+                   + (f", D {fold['discount']:g}" if fold["smoothing"] != "witten_bell" else "")
+                   + (", run-length level" if fold["run_length"] else "")
+                   + f", temperature {fold['temperature']:.2f}")
+            chosen[key] = chosen.get(key, 0) + 1
+        lines += ["Robot model chosen on each fold's training subjects alone (inner "
+                  "leave-one-subject-out log loss): "
+                  + "; ".join(f"{k} ({n} of {len(results['robot_selection'])} folds)"
+                              for k, n in chosen.items()) + ".", "",
+                  "Robot reliability (held-out requests pooled):", "",
+                  reliability_markdown(results["methods"]["robot"]), ""]
+    if "bayes_limit" in results:
+        b = results["bayes_limit"]
+        e = b["expected"]
+        lines += [f"Bayes limit: the grammar's own P(next | requests so far) for an unseen "
+                  f"subject, from {b['monte_carlo_trials']} Monte Carlo trials "
+                  f"({b['prefixes']} prefixes), scored on this corpus (row above) and on "
+                  f"{e['trials']} fresh trials: top-1 {e['top1']:.3f}, top-2 {e['top2']:.3f}, "
+                  f"weighted F1 {e['f1_weighted']:.3f}, log loss {e['log_loss']:.3f}.", ""]
+    lines.append("Our numbers come from the synthetic corpus (its stochastic request grammar, "
+                 "or_env/procedure.py), not from the paper's recordings; the paper's are printed "
+                 "beside them as anchors only.")
+    return "\n".join(lines) + "\n"
+
+
+def plot_reliability(results: dict, path: Path) -> None:
+    """Observed accuracy against mean top-1 probability per bin (marker area ~ requests in the
+    bin), for the robot, the count table, the per-instrument HMM and the Bayes limit (those
+    present), with the diagonal."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    curves = {name: results["methods"][name] for name in ("robot", "counts", "hmm")
+              if name in results["methods"]}
+    if "bayes_limit" in results:
+        curves["bayes"] = results["bayes_limit"]["corpus"]
+    fig, ax = plt.subplots(figsize=(5, 5))
+    ax.plot([0, 1], [0, 1], color="grey", ls="--", lw=1, label="perfect calibration")
+    for name, m in curves.items():
+        rows = [r for r in m["reliability"] if r["n"]]
+        x, y = [r["confidence"] for r in rows], [r["accuracy"] for r in rows]
+        line, = ax.plot(x, y, lw=1, label=f"{LABELS[name]} (ECE {m['ece']:.3f})")
+        ax.scatter(x, y, s=[4 + r["n"] / 2 for r in rows], color=line.get_color(), zorder=3)
+    ax.set_xlabel("predicted probability of the top-1 instrument (bin mean)")
+    ax.set_ylabel("observed frequency of the top-1 instrument")
+    ax.set_xlim(0, 1)
+    ax.set_ylim(0, 1.05)
+    protocol = "paper protocol" if results["oversample"] else "no over-sampling"
+    ax.set_title(f"Next-instrument reliability, held-out requests ({protocol})", fontsize=9)
+    ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write_table3(results: dict, directory: Path) -> list[Path]:
+    """``table3.{json,md,png}`` for the paper's protocol, else ``next_instrument.*``."""
+    directory.mkdir(parents=True, exist_ok=True)
+    stem = "table3" if results["oversample"] else "next_instrument"
+    paths = [directory / f"{stem}.{ext}" for ext in ("json", "md", "png")]
+    paths[0].write_text(json.dumps(results, indent=2))
+    paths[1].write_text(markdown(results))
+    if any(name in results["methods"] for name in ("robot", "counts", "hmm")):
+        plot_reliability(results, paths[2])
+    else:
+        paths.pop()
+    return paths

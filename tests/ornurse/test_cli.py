@@ -1,0 +1,132 @@
+"""The command line: both names, user errors in one line, bugs with their traceback, output paths
+checked before any work, help text without reST markup, and experiment options from configs."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pytest
+from hypothesis import given, strategies as st
+
+from ornurse.cli import main
+from ornurse.commands import comma_floats, comma_names, help_text, writable_dir, writable_file
+from ornurse.experiments import EXPERIMENTS
+from ornurse.experiments.options import add_config_arguments, command_line, config_from_args
+from ttsnet.errors import CorpusError
+
+
+def test_help_lists_every_command_and_shows_no_rest_backticks(capsys):
+    with pytest.raises(SystemExit) as done:
+        main(["--help"])
+    assert done.value.code == 0
+    out = capsys.readouterr().out
+    assert all(name in out for name in ("corpus", "eval", "objects", "bench", "demo"))
+    for command in (["eval", "--help"], ["objects", "--help"], ["bench", "--help"]):
+        with pytest.raises(SystemExit):
+            main(command)
+        assert "``" not in capsys.readouterr().out
+
+
+def test_a_user_error_is_one_line_on_stderr_with_exit_code_2(tmp_path, capsys):
+    assert main(["corpus", "check", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("ornurse corpus: error:")
+
+
+def test_a_bug_keeps_its_traceback(monkeypatch):
+    def broken(args):
+        raise IndexError("a real bug")
+
+    monkeypatch.setattr("ornurse.commands.corpus._check", broken)  # read when the parser is built
+    with pytest.raises(IndexError, match="a real bug"):
+        main(["corpus", "check", "x"])
+
+
+def test_eval_refuses_an_unwritable_output_before_reading_the_corpus(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    with pytest.raises(SystemExit) as done:
+        main(["eval", str(tmp_path / "no-corpus"), "--out", str(blocker / "results.json")])
+    assert done.value.code == 2
+    assert "argument --out" in capsys.readouterr().err
+
+
+def test_writable_dir_creates_the_directory_and_writable_file_its_parent(tmp_path):
+    assert writable_dir(str(tmp_path / "a" / "b")).is_dir()
+    assert writable_file(str(tmp_path / "c" / "r.json")) == tmp_path / "c" / "r.json"
+    assert (tmp_path / "c").is_dir()
+
+
+@pytest.mark.parametrize("make", [writable_dir, writable_file])
+def test_output_paths_blocked_by_a_file_are_refused(tmp_path, make):
+    (tmp_path / "f").write_text("")
+    with pytest.raises(argparse.ArgumentTypeError):
+        make(str(tmp_path / "f" / "x"))
+
+
+def test_writable_file_refuses_a_directory(tmp_path):
+    with pytest.raises(argparse.ArgumentTypeError, match="is a directory"):
+        writable_file(str(tmp_path))
+
+
+@given(st.lists(st.text(alphabet="abcxyz_-.0123456789", min_size=1), max_size=6))
+def test_comma_names_round_trips_names_and_drops_blanks(names):
+    assert comma_names(" , ".join(names) + ", ,") == tuple(names)
+
+
+@given(st.lists(st.floats(allow_nan=False, allow_infinity=False), max_size=6))
+def test_comma_floats_round_trips_numbers(values):
+    assert comma_floats(",".join(repr(v) for v in values)) == tuple(values)
+
+
+def test_comma_floats_names_the_bad_text():
+    with pytest.raises(argparse.ArgumentTypeError, match="'0.1,x'"):
+        comma_floats("0.1,x")
+
+
+def test_help_text_drops_double_backticks():
+    assert help_text("``ornurse eval`` runs") == "ornurse eval runs"
+
+
+@dataclass(frozen=True)
+class _Config:
+    corpus: Path | None = field(default=None, metadata={"help": "corpus"})
+    methods: tuple[str, ...] = ("a", "b")
+    taus: tuple[float, ...] = (0.1, 1.0)
+    quick: bool = False
+    jobs: int = 1
+    rate: float = 20.0
+    hidden: str = field(default="x", metadata={"cli": False})
+
+
+def _parse(argv):
+    parser = argparse.ArgumentParser()
+    add_config_arguments(parser, _Config)
+    return config_from_args(_Config, parser.parse_args(argv))
+
+
+def test_a_config_dataclass_is_its_command_line_and_the_command_reproduces_it():
+    assert _parse([]) == _Config()
+    config = _parse(["--corpus", "d", "--methods", "x,y", "--taus", "0.5", "--quick", "--jobs", "2"])
+    assert config == _Config(corpus=Path("d"), methods=("x", "y"), taus=(0.5,), quick=True, jobs=2)
+    line = command_line("prog", config)
+    assert line == "prog --corpus d --methods x,y --taus 0.5 --quick --jobs 2"
+    assert _parse(line.split()[1:]) == config
+    assert command_line("prog", _Config()) == "prog"
+
+
+def test_every_registered_experiment_has_a_config_a_run_and_a_write():
+    for name, experiment in EXPERIMENTS.items():
+        assert dataclasses.is_dataclass(experiment.config), name
+        assert callable(experiment.run) and callable(experiment.write), name
+
+
+def test_corpus_errors_name_the_file(tmp_path):
+    from ttsnet.corpus import load_corpus
+
+    (tmp_path / "meta.json").write_text("{not json")
+    with pytest.raises(CorpusError, match="meta.json"):
+        load_corpus(tmp_path)

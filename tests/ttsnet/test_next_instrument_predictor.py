@@ -1,0 +1,211 @@
+"""The robot's next-instrument model: smoothed n-grams, selection on training subjects only,
+the online predictor, and the scores (accuracy, log loss, Brier, reliability, ECE)."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from ttsnet.corpus import Corpus, Event
+from ttsnet.next_instrument import (
+    COUNTS,
+    NextInstrumentPredictor,
+    NgramConfig,
+    NgramModel,
+    brier,
+    candidate_grid,
+    check_requests,
+    commit_rate,
+    evaluate_next_instrument,
+    expected_calibration_error,
+    log_loss,
+    reliability_table,
+    select_ngram,
+    top_k_accuracy,
+)
+
+TOOLS = ["scalpel", "forceps", "scissors", "needle"]
+
+
+def make_corpus(sequences, instruments=TOOLS) -> Corpus:
+    events = [Event(s, t, 30 * k, 30 * k + 10, "give", name)
+              for (s, t), names in sequences.items() for k, name in enumerate(names)]
+    return Corpus(20.0, [], list(instruments), events)
+
+
+# ------------------------------------------------------------------------------------ n-grams
+
+def test_witten_bell_mixes_each_context_with_the_level_below_by_its_distinct_followers():
+    model = NgramModel(3, 1).fit([[1, 2], [1, 3]])
+    # level 0: counts (2, 1, 1), N 4, T 3 over uniform 1/3; level 1 after id 1: (0, 1, 1)
+    level0 = (np.array([2, 1, 1]) + 3 / 3) / (4 + 3)
+    expected = (np.array([0, 1, 1]) + 2 * level0) / (2 + 2)
+    got = model.proba([1], NgramConfig(context=1, smoothing="witten_bell"))
+    assert got == pytest.approx(expected)
+
+
+def test_the_backoff_table_uses_the_longest_seen_context_alone():
+    model = NgramModel(3, 3).fit([[1, 2, 3], [1, 2, 2]])
+    table = model.proba([1, 2], COUNTS)  # context (0, 1, 2) seen twice: next 3 and 2
+    assert table == pytest.approx((np.array([0, 1, 1]) + 0.5) / (2 + 1.5))
+    unseen = model.proba([3, 3, 3], COUNTS)  # only the empty context was seen
+    assert unseen == pytest.approx((np.array([2, 3, 1]) + 0.5) / (6 + 1.5))
+
+
+def test_kneser_ney_lower_levels_count_distinct_left_extensions():
+    model = NgramModel(2, 1).fit([[1, 1, 1, 1, 2]])
+    # after (1): 1 three times and 2 once; unigram continuation counts: 1 follows {0, 1}, 2 {1}
+    low = np.maximum(np.array([2, 1]) - 0.5, 0) / 3 + 0.5 * 2 / 3 * np.full(2, 0.5)
+    expected = np.maximum(np.array([3, 1]) - 0.5, 0) / 4 + 0.5 * 2 / 4 * low
+    got = model.proba([1], NgramConfig(context=1, smoothing="kneser_ney", discount=0.5))
+    assert got == pytest.approx(expected)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.lists(st.integers(1, 5), max_size=12), min_size=1, max_size=6),
+       st.lists(st.integers(1, 5), max_size=8), st.sampled_from(candidate_grid(4)))
+def test_every_candidate_gives_a_positive_distribution_for_any_history(trials, history, config):
+    p = NgramModel(5, 4).fit(trials).proba(history, config)
+    assert p.shape == (5,) and p.sum() == pytest.approx(1.0) and np.all(p > 0)
+
+
+def test_temperature_sharpens_below_one_and_flattens_above():
+    model = NgramModel(3, 1).fit([[1, 2], [1, 2], [1, 3]])
+    plain = model.proba([1], NgramConfig(context=1))
+    sharp = model.proba([1], NgramConfig(context=1, temperature=0.5))
+    flat = model.proba([1], NgramConfig(context=1, temperature=2.0))
+    assert sharp.max() > plain.max() > flat.max()
+    assert sharp == pytest.approx(plain ** 2 / (plain ** 2).sum())
+
+
+def test_a_trial_of_thousands_of_requests_is_counted_and_predicted_quickly():
+    rng = np.random.default_rng(0)
+    long = rng.integers(1, 7, size=3000).tolist()
+    started = time.perf_counter()
+    model = NgramModel(6, 6).fit([long])
+    rows = model.proba_rows([long], NgramConfig(context=4))
+    assert rows.shape == (3000, 6) and time.perf_counter() - started < 5.0
+
+
+def test_bad_ngram_settings_are_value_errors_naming_the_field():
+    for bad, field in (({"context": -1}, "context"), ({"smoothing": "laplace"}, "smoothing"),
+                       ({"discount": 1.0}, "discount"), ({"temperature": 0.0}, "temperature")):
+        with pytest.raises(ValueError, match=field):
+            NgramConfig(**bad)
+    with pytest.raises(ValueError, match="ids must lie in 1..3"):
+        NgramModel(3, 2).fit([[1, 4]])
+
+
+# ------------------------------------------------------------------------------- selection
+
+def grammar_trials(n_subjects=4, n_trials=4, seed=0):
+    """A toy grammar: a, then b or c at random, then the other, then d."""
+    rng = np.random.default_rng(seed)
+    return {(f"S{s}", t): [1] + ([2, 3] if rng.random() < 0.5 else [3, 2]) + [4]
+            for s in range(n_subjects) for t in range(n_trials)}
+
+
+def test_selection_keeps_the_candidate_of_least_held_out_log_loss():
+    config, selection = select_ngram(grammar_trials(), 4)
+    losses = selection["log_loss"]
+    best = min(losses, key=losses.get)
+    assert best == (f"{config.smoothing}/context {config.context}/D {config.discount:g}"
+                    + ("/run length" if config.run_length else ""))
+    assert selection["rule"].startswith("leave-one-subject-out log loss over 4")
+
+
+def test_the_count_table_of_the_comparison_is_one_of_the_candidates():
+    assert COUNTS in candidate_grid()
+
+
+def test_one_training_subject_falls_back_to_the_default_model():
+    config, selection = select_ngram({("A", 0): [1, 2], ("A", 1): [1, 2]}, 2)
+    assert config == NgramConfig() and selection["rule"].startswith("default")
+
+
+# ---------------------------------------------------------------------------------- predictor
+
+@pytest.fixture(scope="module")
+def robot() -> NextInstrumentPredictor:
+    names = {1: "scalpel", 2: "forceps", 3: "scissors", 4: "needle"}
+    return NextInstrumentPredictor.from_corpus(make_corpus(
+        {k: [names[i] for i in ids] for k, ids in grammar_trials().items()}))
+
+
+def test_the_default_predictor_is_the_robot_model_and_follows_the_grammar(robot):
+    assert robot.method == "robot" and robot.instruments == TOOLS
+    assert robot.most_likely([]) == "scalpel"
+    p = robot.probabilities(["scalpel"])
+    assert p["forceps"] + p["scissors"] > 0.9 and sum(p.values()) == pytest.approx(1.0)
+    assert robot.most_likely(["scalpel", "forceps"]) == "scissors"
+    assert robot.most_likely(["scalpel", "scissors", "forceps"]) == "needle"
+
+
+def test_an_unseen_history_and_a_never_requested_instrument_keep_finite_probabilities():
+    corpus = make_corpus({("A", 0): ["scalpel", "forceps"], ("B", 0): ["scalpel", "forceps"]},
+                         TOOLS + ["retractor"])
+    predictor = NextInstrumentPredictor.from_corpus(corpus)
+    p = predictor.probability_vector(["needle", "needle"])
+    assert p.sum() == pytest.approx(1.0) and np.all(p > 0)
+    assert 0 < predictor.probabilities(["scalpel"])["retractor"] < 0.1
+
+
+def test_a_saved_robot_predictor_loads_with_the_same_probabilities(robot, tmp_path):
+    loaded = NextInstrumentPredictor.load(robot.save(tmp_path / "robot"))
+    assert loaded.method == "robot" and loaded.config == robot.config
+    history = ["scalpel", "scissors"]
+    assert loaded.probability_vector(history) == pytest.approx(robot.probability_vector(history))
+
+
+def test_unknown_names_methods_and_misplaced_parameters_are_value_errors(robot):
+    with pytest.raises(ValueError, match="unknown instrument name.*'clamp'"):
+        robot.probabilities(["clamp"])
+    corpus = make_corpus({("A", 0): ["scalpel", "forceps"]})
+    with pytest.raises(ValueError, match="method must be one of"):
+        NextInstrumentPredictor.from_corpus(corpus, method="lstm")
+    with pytest.raises(ValueError, match="apply to method 'hmm' only"):
+        NextInstrumentPredictor.from_corpus(corpus, n_states=3)
+
+
+def test_the_robot_is_at_least_as_good_as_the_count_table_on_a_random_grammar():
+    names = {1: "scalpel", 2: "forceps", 3: "scissors", 4: "needle"}
+    corpus = make_corpus({k: [names[i] for i in ids]
+                          for k, ids in grammar_trials(5, 6, seed=3).items()})
+    result = evaluate_next_instrument(corpus, methods=["counts", "robot"])
+    robot, counts = result["methods"]["robot"], result["methods"]["counts"]
+    assert robot["log_loss"] <= counts["log_loss"] and robot["top1"] >= counts["top1"]
+    assert [f["subject"] for f in result["robot_selection"]] == [f"S{s}" for s in range(5)]
+
+
+def test_a_subject_without_requests_is_a_clear_error():
+    corpus = make_corpus({("A", 0): ["scalpel", "forceps"], ("B", 0): ["forceps", "scalpel"]})
+    corpus.events.append(Event("C", 0, 0, 10, "keep", None))
+    with pytest.raises(ValueError, match="subject 'C' has no instrument requests"):
+        check_requests(corpus)
+
+
+# --------------------------------------------------------------------------------------- scores
+
+def test_scores_of_a_hand_computed_example():
+    proba = np.array([[0.7, 0.2, 0.1], [0.3, 0.6, 0.1]])
+    y = np.array([1, 3])
+    assert top_k_accuracy(proba, y, 1) == 0.5 and top_k_accuracy(proba, y, 2) == 0.5
+    assert log_loss(proba, y) == pytest.approx(-(np.log(0.7) + np.log(0.1)) / 2)
+    assert brier(proba, y) == pytest.approx(((0.09 + 0.04 + 0.01) + (0.09 + 0.36 + 0.81)) / 2)
+    table = reliability_table(proba, y)
+    assert [(r["lo"], r["n"]) for r in table if r["n"]] == [(0.6, 1), (0.7, 1)]
+    assert expected_calibration_error(proba, y) == pytest.approx((0.6 + 0.3) / 2)
+    assert commit_rate(proba, y, 0.65) == {"threshold": 0.65, "coverage": 0.5, "accuracy": 1.0}
+
+
+def test_a_calibrated_forecaster_has_an_ece_near_zero():
+    rng = np.random.default_rng(1)
+    confidence = rng.uniform(0.5, 1.0, size=20000)
+    right = rng.random(20000) < confidence
+    proba = np.column_stack([confidence, 1 - confidence])
+    y = np.where(right, 1, 2)
+    assert expected_calibration_error(proba, y) < 0.01

@@ -1,0 +1,155 @@
+"""The decision head on TTSNet's descriptors: model, grid, inner-fold selection (issue 11).
+
+A head maps a descriptor matrix to a give score (``decision_function``); the decision is
+"give iff score >= threshold", the threshold chosen for give-F1 on inner folds
+(:mod:`ttsnet.thresholds`). Heads, by ``name``:
+
+- ``"nystroem"`` (default): standardise, a Nystroem approximation of the RBF kernel
+  (:data:`N_COMPONENTS` landmarks), a ridge (least-squares) classifier on it: cost linear in
+  the number of rows, and one fit is a small linear solve;
+- ``"linear"``: standardise, a ridge classifier on the descriptors themselves;
+- ``"rbf-svm"``: standardise, libsvm's exact RBF SVM (cost between quadratic and cubic in rows;
+  kept as an option).
+
+Selection (:func:`select_head`) is nested inside the outer leave-one-subject-out fold: the
+training events are split by ``GroupKFold`` over their subjects; every candidate (parameter
+cell x descriptor view, e.g. a number of bins and of networks) is fitted on the inner training rows (every event at every training
+fraction) and scored on the inner held-out events at each fraction; the candidate with the
+best mean give-F1 over the objective fractions wins (each fraction's F1 taken at that
+fraction's best threshold on the pooled out-of-fold scores, the rule prediction uses too).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import partial
+from typing import Any, Callable, Sequence
+
+import numpy as np
+from sklearn.kernel_approximation import Nystroem
+from sklearn.linear_model import RidgeClassifier
+from sklearn.model_selection import GroupKFold, StratifiedKFold
+from sklearn.pipeline import Pipeline, make_pipeline
+from sklearn.preprocessing import StandardScaler
+from sklearn.svm import SVC
+
+from ttsnet.errors import InputError
+from ttsnet.thresholds import best_threshold, f1_at
+
+HEADS = ("nystroem", "linear", "rbf-svm")
+N_COMPONENTS = 150  # Nystroem landmarks: enough for ~100-dimensional descriptors, still cheap
+# grids: C is a scale (log-spaced); gamma is relative to the descriptor width d (gamma = g / d,
+# scikit-learn's "scale" for standardised features is g = 1)
+GRIDS: dict[str, list[dict[str, Any]]] = {
+    "nystroem": [{"C": c, "g": g} for c in (0.1, 1.0, 10.0) for g in (0.3, 1.0)],
+    "linear": [{"C": c} for c in (0.01, 0.1, 1.0)],
+    "rbf-svm": [{"C": c, "g": g} for c in (1.0, 10.0) for g in (0.3, 1.0)],
+}
+
+
+def build_head(name: str, params: dict[str, Any], n_columns: int, n_rows: int,
+               random_state: int) -> Pipeline:
+    """An unfitted head for ``n_rows`` x ``n_columns`` descriptors; class weights balanced
+    (keep and give count alike in the fit; the threshold then sets the operating point)."""
+    if name not in HEADS:
+        raise InputError(f"head must be one of {HEADS}, got {name!r}")
+    if name == "linear":
+        return make_pipeline(StandardScaler(), RidgeClassifier(alpha=1.0 / params["C"],
+                                                               class_weight="balanced"))
+    gamma = params["g"] / max(n_columns, 1)
+    if name == "rbf-svm":
+        return make_pipeline(StandardScaler(), SVC(kernel="rbf", C=params["C"], gamma=gamma,
+                                                   class_weight="balanced"))
+    return make_pipeline(StandardScaler(),
+                         Nystroem(gamma=gamma, n_components=min(N_COMPONENTS, n_rows),
+                                  random_state=random_state),
+                         RidgeClassifier(alpha=1.0 / params["C"], class_weight="balanced"))
+
+
+@dataclass
+class HeadChoice:
+    """What inner-fold selection chose: head parameters, descriptor view, per-tau thresholds."""
+
+    params: dict[str, Any]
+    view: dict[str, Any]  # which descriptors, e.g. {"n_bins": 10, "n_networks": 5}
+    thresholds: dict[float, float]  # tau -> threshold on the head's score
+    inner_f1: float  # mean give-F1 over the objective taus on the inner folds
+    table: list[dict]  # every candidate's inner score, for the fit report
+
+
+def inner_splits(labels: np.ndarray, groups: np.ndarray | None, n_splits: int,
+                 random_state: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Inner folds: ``GroupKFold`` by subject when ``groups`` has at least two subjects, else
+    stratified folds over events (a corpus without subject ids)."""
+    n = labels.shape[0]
+    if groups is not None and np.unique(groups).size >= 2:
+        k = int(min(n_splits, np.unique(groups).size))
+        return list(GroupKFold(k).split(np.zeros(n), labels, groups))
+    k = int(min(n_splits, np.bincount(labels).min()))
+    if k < 2:
+        raise InputError("inner folds: each class needs at least two events")
+    return list(StratifiedKFold(k, shuffle=True, random_state=random_state).split(np.zeros(n), labels))
+
+
+Builder = Callable[[dict, int, int], Any]  # (params, n_columns, n_rows) -> unfitted estimator
+
+
+def head_builder(name: str, random_state: int) -> Builder:
+    """:func:`build_head` of ``name`` as a :data:`Builder`."""
+    if name not in HEADS:
+        raise InputError(f"head must be one of {HEADS}, got {name!r}")
+    return partial(build_head, name, random_state=random_state)
+
+
+def score(model, X: np.ndarray) -> np.ndarray:
+    """A fitted model's give score: its decision function, else its p(give)."""
+    if hasattr(model, "decision_function"):
+        return model.decision_function(X)
+    return model.predict_proba(X)[:, 1]
+
+
+View = tuple[dict, dict]  # (description, {tau: (n_events x d) descriptors})
+
+
+def select_head(build: Builder, grid: Sequence[dict], views: Sequence[View], labels: np.ndarray,
+                groups: np.ndarray | None, objective_taus: Sequence[float], n_splits: int,
+                random_state: int) -> HeadChoice:
+    """Choose head parameters (from ``grid``), descriptor view and thresholds on inner folds
+    (module docstring).
+
+    ``views``: candidate ``(description, {tau: descriptors of every training event's first
+    tau})``, the same taus in each; ``objective_taus``: the fractions whose mean give-F1 is
+    maximised (those among the training taus; the first training tau if none is)."""
+    splits = inner_splits(labels, groups, n_splits, random_state)
+    best, table = None, []
+    for view, descriptors in views:
+        taus = sorted(descriptors)
+        objective = [t for t in taus if any(abs(t - o) < 1e-9 for o in objective_taus)] or taus[:1]
+        for params in grid:
+            oof = {t: np.zeros(labels.shape[0]) for t in taus}
+            for train, test in splits:
+                rows = np.concatenate([descriptors[t][train] for t in taus])
+                head = build(params, rows.shape[1], rows.shape[0]).fit(
+                    rows, np.tile(labels[train], len(taus)))
+                for t in taus:
+                    oof[t][test] = score(head, descriptors[t][test])
+            thresholds = {t: best_threshold(oof[t], labels)[0] for t in taus}
+            inner_f1 = float(np.mean([f1_at(oof[t], labels, thresholds[t]) for t in objective]))
+            table.append({**view, **params, "inner_f1": inner_f1})
+            if best is None or inner_f1 > best.inner_f1 + 1e-12:
+                best = HeadChoice(dict(params), dict(view), thresholds, inner_f1, table)
+    return best
+
+
+def fit_head(build: Builder, choice: HeadChoice, descriptors: dict[float, np.ndarray],
+             labels: np.ndarray):
+    """The chosen head fitted on every training event at every training fraction
+    (``descriptors``: the chosen view's)."""
+    taus = sorted(descriptors)
+    rows = np.concatenate([descriptors[t] for t in taus])
+    return build(choice.params, rows.shape[1], rows.shape[0]).fit(rows, np.tile(labels, len(taus)))
+
+
+def threshold_for(thresholds: dict[float, float], tau: float) -> float:
+    """The threshold of the training fraction nearest ``tau`` (the larger one on a tie)."""
+    return thresholds[min(thresholds, key=lambda t: (abs(t - tau), -t))]

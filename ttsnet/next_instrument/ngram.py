@@ -1,0 +1,230 @@
+"""Smoothed n-gram models of request sequences: P(next instrument | the requests before it).
+
+A context is the last ``context`` ids of the trial, padded with 0 (start of trial) so that the
+first requests of a trial see where they are. Each level k = 0..context (the last k ids) mixes
+its counts with the level below; the level below 0 is uniform over the V instruments, so every
+instrument, even one never requested in training, keeps a positive probability, and an unseen
+context falls through to the longest seen suffix.
+
+Smoothing (``NgramConfig.smoothing``):
+
+- ``"witten_bell"``: P_k = (c + T P_{k-1}) / (N + T), N the context's count, T its number of
+  distinct next instruments;
+- ``"kneser_ney"``: interpolated Kneser-Ney, P_k = max(c - D, 0) / N + D T / N P_{k-1}, whose
+  lower levels count distinct left extensions (continuation counts) instead of occurrences;
+- ``"backoff"``: a back-off count table: the counts of the longest context seen in training
+  alone, add-D smoothed, P = (c + D) / (N + D V).
+
+``run_length`` adds one finer level on top: the longest context together with how many times in a
+row its last instrument has been requested (capped at ``RUN_CAP``), which tells a third request
+of a run from a fourth however short the context. ``temperature`` T sharpens (< 1) or flattens
+(> 1) the result: p^(1/T), renormalised.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable, Sequence
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from ttsnet.errors import InputError
+
+SMOOTHINGS = ("witten_bell", "kneser_ney", "backoff")
+RUN_CAP = 8  # run lengths above this count as this many
+
+
+@dataclass(frozen=True)
+class NgramConfig:
+    """One candidate model. Defaults: the Table 3 context (three previous requests, section V.D)
+    with the usual Kneser-Ney discount."""
+
+    context: int = 3  # previous requests in the longest context
+    smoothing: str = "kneser_ney"
+    discount: float = 0.75  # Kneser-Ney D in (0, 1); back-off additive count D > 0; unused by WB
+    run_length: bool = False  # one more level: the context split by its last id's run length
+    temperature: float = 1.0
+
+    def __post_init__(self) -> None:
+        if isinstance(self.context, bool) or not isinstance(self.context, (int, np.integer)) \
+                or self.context < 0:
+            raise InputError(f"NgramConfig.context must be an integer >= 0, got {self.context!r}")
+        if self.smoothing not in SMOOTHINGS:
+            raise InputError(f"NgramConfig.smoothing must be one of {SMOOTHINGS}, "
+                             f"got {self.smoothing!r}")
+        if not np.isfinite(self.discount) or self.discount <= 0 or (
+                self.smoothing == "kneser_ney" and self.discount >= 1):
+            raise InputError(f"NgramConfig.discount must be > 0 (and < 1 for Kneser-Ney), "
+                             f"got {self.discount!r}")
+        if not np.isfinite(self.temperature) or self.temperature <= 0:
+            raise InputError(f"NgramConfig.temperature must be > 0, got {self.temperature!r}")
+
+
+class NgramModel:
+    """Counts of every context of length 0..``max_context`` in the training trials, and of
+    every such context extended by the run length of its last instrument.
+
+    ``n_instruments`` V: ids 1..V. Fit once with the longest context any candidate uses, then
+    :meth:`proba` serves every ``NgramConfig`` up to that length.
+    """
+
+    def __init__(self, n_instruments: int, max_context: int):
+        if n_instruments < 1 or max_context < 0:
+            raise InputError(f"NgramModel needs n_instruments >= 1 and max_context >= 0, got "
+                             f"{n_instruments}, {max_context}")
+        self.n_instruments = int(n_instruments)
+        self.max_context = int(max_context)
+        K = self.max_context
+        # counts[k][last k ids] -> (V,) occurrences of each next id; runs[k][last k ids + (-run,)]
+        # the same split by the run length (a negative entry, so keys stay int tuples)
+        self.counts: list[dict[tuple[int, ...], np.ndarray]] = [{} for _ in range(K + 1)]
+        self.runs: list[dict[tuple[int, ...], np.ndarray]] = [{} for _ in range(K + 1)]
+        # Kneser-Ney continuation counts of a level: distinct refinements (one level up) in
+        # which each next id was seen; from the next symbol level, or from the run level
+        self.continuation: list[dict[tuple[int, ...], np.ndarray]] = [{} for _ in range(K + 1)]
+        self.run_continuation: list[dict[tuple[int, ...], np.ndarray]] = [
+            {} for _ in range(K + 1)]
+
+    def fit(self, trials: Iterable[Sequence[int]]) -> NgramModel:
+        """Count every request of every trial (``trials``: id sequences, 1..V)."""
+        V, K = self.n_instruments, self.max_context
+        for ids in trials:
+            ids = [int(i) for i in ids]
+            if ids and (min(ids) < 1 or max(ids) > V):
+                raise InputError(f"request ids must lie in 1..{V}, got {min(ids)}..{max(ids)}")
+            padded = [0] * K + ids
+            run = 0
+            for t in range(len(ids)):
+                if t:
+                    run = run + 1 if t >= 2 and ids[t - 1] == ids[t - 2] else 1
+                history = padded[:K + t]
+                for k in range(K + 1):
+                    context = tuple(history[len(history) - k:])
+                    self.counts[k].setdefault(context, np.zeros(V))[ids[t] - 1] += 1
+                    self.runs[k].setdefault(context + (-min(run, RUN_CAP),),
+                                            np.zeros(V))[ids[t] - 1] += 1
+        for k in range(K):
+            for context, c in self.counts[k + 1].items():
+                self.continuation[k].setdefault(context[1:], np.zeros(V))[:] += c > 0
+        for k in range(K + 1):
+            for context, c in self.runs[k].items():
+                self.run_continuation[k].setdefault(context[:-1], np.zeros(V))[:] += c > 0
+        return self
+
+    def _levels(self, history: Sequence[int], context: int, run_length: bool
+                ) -> list[tuple[dict, dict | None, tuple[int, ...]]]:
+        """(counts, continuation counts or None at the finest level, key) of each level,
+        coarsest first."""
+        padded = [0] * context + [int(i) for i in history]
+        keys = [tuple(padded[len(padded) - k:]) for k in range(context + 1)]
+        tables = [self.counts[k] for k in range(context + 1)]
+        lower = [self.continuation[k] for k in range(context)]
+        if run_length:
+            run = 0
+            while run < min(len(history), RUN_CAP) and history[-1 - run] == history[-1]:
+                run += 1
+            keys.append(keys[-1] + (-run,))
+            tables.append(self.runs[context])
+            lower.append(self.run_continuation[context])
+        return [(table, lower[i] if i < len(lower) else None, key)
+                for i, (table, key) in enumerate(zip(tables, keys))]
+
+    def proba(self, history: Sequence[int], config: NgramConfig) -> np.ndarray:
+        """(V,) P(next id | ``history``: the trial's ids so far, oldest first), sums to 1."""
+        return self.proba_histories([list(history)], [config])[0, 0]
+
+    def proba_rows(self, trials: Iterable[Sequence[int]], config: NgramConfig) -> np.ndarray:
+        """(n, V) predictions for every request of ``trials``, each from the ids before it."""
+        return self.proba_rows_many(trials, [config])[0]
+
+    def proba_rows_many(self, trials: Iterable[Sequence[int]], configs: Sequence[NgramConfig]
+                        ) -> np.ndarray:
+        """(len(configs), n, V): :meth:`proba_rows` under each config."""
+        histories = [list(ids[:t]) for ids in trials for t in range(len(ids))]
+        return self.proba_histories(histories, configs)
+
+    def proba_histories(self, histories: Sequence[Sequence[int]],
+                        configs: Sequence[NgramConfig]) -> np.ndarray:
+        """(len(configs), len(histories), V): P(next | history) under each config; each
+        context is looked up once per (context, run_length) and the smoothing runs over all
+        histories at once."""
+        V = self.n_instruments
+        out = np.empty((len(configs), len(histories), V))
+        groups: dict[tuple[int, bool], list[int]] = {}
+        for j, config in enumerate(configs):
+            if config.context > self.max_context:
+                raise InputError(f"config.context {config.context} exceeds the fitted "
+                                 f"max_context {self.max_context}")
+            groups.setdefault((config.context, config.run_length), []).append(j)
+        zeros = np.zeros(V)
+        for (context, run_length), members in groups.items():
+            # per level: raw counts, continuation counts, seen (a row stops at its first
+            # unseen level: no finer context was seen either)
+            levels = []
+            alive = np.ones(len(histories), dtype=bool)
+            per_row = [self._levels(h, context, run_length) for h in histories]
+            for level in range(len(per_row[0]) if per_row else 0):
+                raw = np.empty((len(histories), V))
+                cont = np.empty((len(histories), V))
+                for i, row in enumerate(per_row):
+                    table, continuation, key = row[level]
+                    counts = table.get(key) if alive[i] else None
+                    if counts is None:
+                        alive[i] = False
+                        raw[i] = cont[i] = zeros
+                    else:
+                        raw[i] = counts
+                        cont[i] = counts if continuation is None else continuation[key]
+                levels.append((raw, cont, alive.copy()))
+            for j in members:
+                out[j] = _smooth(levels, configs[j], len(histories), V)
+        return out
+
+    _TABLES = ("counts", "runs", "continuation", "run_continuation")
+
+    def to_json(self) -> str:
+        """The counts as JSON (contexts as comma-joined ids)."""
+        def table(levels):
+            return [{",".join(map(str, k)): v.tolist() for k, v in level.items()} for level in levels]
+        return json.dumps({"n_instruments": self.n_instruments, "max_context": self.max_context,
+                           **{name: table(getattr(self, name)) for name in self._TABLES}})
+
+    @classmethod
+    def from_json(cls, text: str) -> NgramModel:
+        """Read :meth:`to_json`'s output."""
+        data = json.loads(text)
+        model = cls(data["n_instruments"], data["max_context"])
+        for name in cls._TABLES:
+            setattr(model, name, [{tuple(int(i) for i in k.split(",")) if k else ():
+                                   np.asarray(v) for k, v in level.items()}
+                                  for level in data[name]])
+        return model
+
+
+def _smooth(levels: list[tuple[np.ndarray, np.ndarray, np.ndarray]], config: NgramConfig,
+            n_rows: int, n_instruments: int) -> np.ndarray:
+    """(n_rows, V) interpolation of the levels (coarsest first: raw counts, continuation
+    counts, which rows saw the context) under ``config``'s smoothing and temperature."""
+    p = np.full((n_rows, n_instruments), 1.0 / n_instruments)
+    last = len(levels) - 1
+    for level, (raw, cont, seen) in enumerate(levels):
+        c = cont if config.smoothing == "kneser_ney" and level < last else raw
+        n = np.maximum(c.sum(axis=1, keepdims=True), 1e-300)  # unseen rows are masked below
+        if config.smoothing == "witten_bell":
+            distinct = np.count_nonzero(c, axis=1)[:, None]
+            new = (c + distinct * p) / (n + distinct)
+        elif config.smoothing == "kneser_ney":
+            distinct = np.count_nonzero(c, axis=1)[:, None]
+            new = np.maximum(c - config.discount, 0.0) / n + config.discount * distinct / n * p
+        else:
+            new = (c + config.discount) / (n + config.discount * n_instruments)
+        p = np.where(seen[:, None], new, p)
+    if config.temperature != 1.0:
+        p = p ** (1.0 / config.temperature)
+    return p / p.sum(axis=1, keepdims=True)
+
+
+def config_to_dict(config: NgramConfig) -> dict:
+    """The config as a plain JSON-able dict."""
+    return asdict(config)
