@@ -14,28 +14,29 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 
-# (script, extra arguments for --quick)
+# (script, its arguments, extra arguments for --quick)
 BENCHMARKS = (
-    ("snn_speed.py", ["--quick"]),
-    ("env_speed.py", []),
-    ("render_scene.py", []),
-    ("calibration.py", []),
-    ("figures.py", ["--quick"]),
-    ("figure14.py", ["--quick"]),
-    ("table3.py", []),
-    ("streaming.py", ["--quick"]),
-    ("efficiency.py", ["--quick"]),
+    ("snn_speed.py", [], ["--quick"]),
+    ("env_speed.py", [], []),
+    ("render_scene.py", [], []),
+    ("calibration.py", [], []),
+    ("figures.py", [], ["--quick"]),
+    ("figure14.py", [], ["--quick"]),
+    ("table3.py", [], []),
+    ("table3.py", ["--no-oversampling"], []),
+    ("streaming.py", [], ["--quick"]),
+    ("efficiency.py", [], ["--quick"]),
 )
 
 
 def main(argv: list[str]) -> int:
     quick = "--quick" in argv
-    for script, quick_args in BENCHMARKS:
+    for script, args, quick_args in BENCHMARKS:
         path = HERE / script
         if not path.exists():
             print(f"skipping {script}: not present", flush=True)
             continue
-        cmd = [sys.executable, str(path), *(quick_args if quick else [])]
+        cmd = [sys.executable, str(path), *args, *(quick_args if quick else [])]
         print(f"==> {' '.join(cmd)}", flush=True)
         if subprocess.call(cmd) != 0:
             print(f"{script} failed", file=sys.stderr)

@@ -178,7 +178,7 @@ class HandoverConfig:
     near_hand_speed: float = 0.25
     speed_margin: float = 0.88
     brake_margin: float = 0.02  # legs are planned against a zone this much wider
-    speed_check_dt: float = 0.01  # s between the samples a planned leg is checked at
+    speed_check_dt: float = 0.02  # s between the samples a planned leg is checked at
     blend_s: float = 0.08  # a blended leg hands over this long before it ends (0: always stop)
 
     def __post_init__(self) -> None:
@@ -319,11 +319,13 @@ class HandoverController:
         self._then: np.ndarray | None = None  # the rest of a leg split at the zone near the hand
         self._then_blend = False
         self._planned_hand = np.zeros(3)
+        self._present_rot = np.eye(3)
         self._presented_at: np.ndarray | None = None
         self._lift_goal = self.home_q.copy()
         self.log: list[PhaseChange] = [PhaseChange(t, Phase.IDLE, None)]
         self._at_rest = False
-        self.max_speed_near_hand = 0.0
+        self.max_speed_near_hand = 0.0  # m/s, tool centre point within reach of the palm
+        self.max_handle_speed_near_hand = 0.0  # m/s, a carried handle within reach of the palm
         self._last_points: tuple[np.ndarray, np.ndarray] | None = None
         self._last_t = t
         self._last_held: Item | None = None
@@ -557,7 +559,10 @@ class HandoverController:
             slow = float(np.clip(min(slow, used) * 0.97 * limit / peak, 0.02, 1.0))
 
     def _watch_speed(self, t: float) -> None:
-        """Record the tool's peak speed (TCP or carried handle) within reach of the palm."""
+        """Record the peak speeds within ``near_hand_distance`` of the palm: of the tool centre
+        point (``max_speed_near_hand``) and of a carried instrument's handle
+        (``max_handle_speed_near_hand``; it also moves when the surgeon's hand pushes it about
+        on the magnet)."""
         d, held = self.data, self.held
         tcp = d.site_xpos[self.arm.tcp_site].copy()
         handle = tcp if held is None else \
@@ -571,10 +576,12 @@ class HandoverController:
         palm = d.site_xpos[self.hand_site]
         r2 = self.config.near_hand_distance ** 2
         a, b = tcp - palm, handle - palm
-        if a @ a > r2 and b @ b > r2:
-            return
-        u, w = tcp - last[0], handle - last[1]
-        self.max_speed_near_hand = max(self.max_speed_near_hand, math.sqrt(max(u @ u, w @ w)) / dt)
+        if a @ a <= r2:
+            u = tcp - last[0]
+            self.max_speed_near_hand = max(self.max_speed_near_hand, math.sqrt(u @ u) / dt)
+        if held is not None and b @ b <= r2:
+            w = handle - last[1]
+            self.max_handle_speed_near_hand = max(self.max_handle_speed_near_hand, math.sqrt(w @ w) / dt)
 
     # ------------------------------------------------------------------ goals
     def _solve(self, position, rotation) -> np.ndarray:
@@ -617,7 +624,15 @@ class HandoverController:
                               c.stage_distance, c.stage_height)
 
     def _handover_goal(self) -> np.ndarray:
-        return self._solve(*self._tcp_for_handover(self.held, self.handover_target))
+        pos, rot = self._tcp_for_handover(self.held, self.handover_target)
+        self._present_rot = rot
+        return self._solve(pos, rot)
+
+    def _tracking_goal(self) -> np.ndarray:
+        """The presentation moved to the palm without turning: a turn would swing the handle."""
+        rot = self._present_rot
+        handle = self.handover_target + np.array([0.0, 0.0, self.config.handover_clearance])
+        return self._solve(handle - rot @ self.held.handle_in_tool, rot)
 
     def _retreat_goal(self) -> np.ndarray:
         c = self.config
@@ -632,5 +647,5 @@ class HandoverController:
                 self.handover_target - self._presented_at) <= self.config.retarget_distance:
             return
         self._presented_at = self.handover_target.copy()
-        self._plan_limited(t, self._handover_goal())
+        self._plan_limited(t, self._tracking_goal())
         self._at_rest = False

@@ -214,7 +214,7 @@ class ProactiveConfig:
     """
 
     present_now: float = 0.9  # p(next) that presents the staged guess at once
-    present_when: float = 0.6  # p(next) that presents it when TTSNet signals the request
+    present_when: float = 0.8  # p(next) that presents it when TTSNet signals the request
     threshold: float = 0.6  # p(give) that signals a request
     confirm_frames: int = 2  # consecutive frames at or above the threshold
     sensor_timeout_s: float = 1.0  # all cues missing this long: p(give) is not trusted

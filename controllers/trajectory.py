@@ -20,7 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from ruckig import InputParameter, Result, Ruckig, Trajectory
+from ruckig import InputParameter, Result, Ruckig, RuckigError, Synchronization, Trajectory
 from ttsnet.errors import ConfigError, InputError
 
 _TWO_PI = 2.0 * np.pi
@@ -152,7 +152,18 @@ class JointTrajectory:
         inp.target_position = goal.tolist()
         inp.target_velocity = [0.0] * goal.size
         inp.target_acceleration = [0.0] * goal.size
-        result = self._otg.calculate(inp, self._traj)
+        try:
+            result = self._otg.calculate(inp, self._traj)
+        except RuckigError:
+            # ruckig's time synchronisation can fail numerically on a tiny move from a moving
+            # state; the joints then each take their own time-optimal profile (the move is short)
+            inp.synchronization = Synchronization.No
+            try:
+                result = self._otg.calculate(inp, self._traj)
+            except RuckigError as err:
+                result = err
+            finally:
+                inp.synchronization = Synchronization.Time
         if result not in (Result.Working, Result.Finished):
             raise InputError(f"ruckig could not plan from {np.round(q, 4).tolist()} to "
                              f"{np.round(goal, 4).tolist()} rad: {result}")

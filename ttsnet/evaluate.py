@@ -68,8 +68,8 @@ class EvalConfig:
     # candidate numbers of networks the inner folds choose from; None: half and all n_features
     feature_counts: tuple[int, ...] | None = None
     # candidate NHNF bin counts the inner folds choose from: with 250 neurons and contiguous
-    # 5-neuron level blocks, bins of 5, 2 and 1 level(s)
-    bin_counts: tuple[int, ...] = (10, 25, 50)
+    # 5-neuron level blocks, bins of 5 levels and of one level
+    bin_counts: tuple[int, ...] = (10, 50)
 
     @classmethod
     def quick_config(cls, **overrides) -> "EvalConfig":

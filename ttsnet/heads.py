@@ -13,10 +13,13 @@ A head maps a descriptor matrix to a give score (``decision_function``); the dec
 
 Selection (:func:`select_head`) is nested inside the outer leave-one-subject-out fold: the
 training events are split by ``GroupKFold`` over their subjects; every candidate (parameter
-cell x descriptor view, e.g. a number of bins and of networks) is fitted on the inner training rows (every event at every training
-fraction) and scored on the inner held-out events at each fraction; the candidate with the
-best mean give-F1 over the objective fractions wins (each fraction's F1 taken at that
-fraction's best threshold on the pooled out-of-fold scores, the rule prediction uses too).
+cell x layout x descriptor view, e.g. a number of bins and of networks) is fitted on the inner
+training rows and scored on the inner held-out events at each fraction. Layouts: "pooled", one
+head on every event at every training fraction, or "per-tau", one head per training fraction
+on that fraction's prefixes (issue 11, defect 5). The candidate with the best mean give-F1 over
+the objective fractions wins, each fraction's F1 taken at that fraction's best threshold on the
+pooled out-of-fold scores. Prediction uses the winner's K inner heads as an ensemble
+(:class:`InnerEnsemble`) with those thresholds: the same rule as in selection.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 from sklearn.kernel_approximation import Nystroem
+from threadpoolctl import threadpool_limits
 from sklearn.linear_model import RidgeClassifier
 from sklearn.model_selection import GroupKFold, StratifiedKFold
 from sklearn.pipeline import Pipeline, make_pipeline
@@ -39,9 +43,11 @@ from ttsnet.thresholds import best_threshold, f1_at
 HEADS = ("nystroem", "linear", "rbf-svm")
 N_COMPONENTS = 150  # Nystroem landmarks: enough for ~100-dimensional descriptors, still cheap
 # grids: C is a scale (log-spaced); gamma is relative to the descriptor width d (gamma = g / d,
-# scikit-learn's "scale" for standardised features is g = 1)
+# scikit-learn's "scale" for standardised features is g = 1). The Nystroem head fixes g = 0.3, a
+# kernel wider than "scale": with g in {0.3, 1} the inner folds chose 0.3 on every fold tried
+# (two folds of the default corpus), and the grid's cost is linear in its size.
 GRIDS: dict[str, list[dict[str, Any]]] = {
-    "nystroem": [{"C": c, "g": g} for c in (0.1, 1.0, 10.0) for g in (0.3, 1.0)],
+    "nystroem": [{"C": c, "g": 0.3} for c in (0.1, 1.0, 10.0)],
     "linear": [{"C": c} for c in (0.01, 0.1, 1.0)],
     "rbf-svm": [{"C": c, "g": g} for c in (1.0, 10.0) for g in (0.3, 1.0)],
 }
@@ -111,45 +117,87 @@ def score(model, X: np.ndarray) -> np.ndarray:
 View = tuple[dict, dict]  # (description, {tau: (n_events x d) descriptors})
 
 
+LAYOUTS = ("pooled", "per-tau")  # one head on every training tau, or one head per tau
+
+
+class InnerEnsemble:
+    """The inner folds' fitted heads, used as they are for prediction: the score of an event is
+    the mean of the K inner heads' scores, so it lives on the scale the thresholds were chosen
+    on (no refit whose scale could drift from the inner models'). ``models[k][tau]`` is fold
+    k's head for ``tau`` (the same object for every tau when the layout is pooled)."""
+
+    def __init__(self, models: list[dict[float, Any]]):
+        self.models = models
+
+    def score(self, X: np.ndarray, tau: float) -> np.ndarray:
+        with threadpool_limits(1):
+            return np.mean([score(m[nearest(m, tau)], X) for m in self.models], axis=0)
+
+
 def select_head(build: Builder, grid: Sequence[dict], views: Sequence[View], labels: np.ndarray,
                 groups: np.ndarray | None, objective_taus: Sequence[float], n_splits: int,
-                random_state: int) -> HeadChoice:
-    """Choose head parameters (from ``grid``), descriptor view and thresholds on inner folds
-    (module docstring).
+                random_state: int, layouts: Sequence[str] = LAYOUTS) -> tuple[HeadChoice, InnerEnsemble]:
+    """Choose head parameters (from ``grid``), layout, descriptor view and thresholds on inner
+    folds (module docstring); returns the choice and the chosen candidate's inner heads.
 
     ``views``: candidate ``(description, {tau: descriptors of every training event's first
     tau})``, the same taus in each; ``objective_taus``: the fractions whose mean give-F1 is
     maximised (those among the training taus; the first training tau if none is)."""
     splits = inner_splits(labels, groups, n_splits, random_state)
+    with threadpool_limits(1):  # BLAS threads cost more than they give on these small solves
+        return _select(build, grid, views, labels, splits, objective_taus, layouts)
+
+
+def _fit_fold(build, params, layout, descriptors, labels, train) -> dict[float, Any]:
+    taus = sorted(descriptors)
+    if layout == "per-tau":
+        return {t: build(params, descriptors[t].shape[1], train.size).fit(descriptors[t][train], labels[train])
+                for t in taus}
+    rows = np.concatenate([descriptors[t][train] for t in taus])
+    model = build(params, rows.shape[1], rows.shape[0]).fit(rows, np.tile(labels[train], len(taus)))
+    return {t: model for t in taus}
+
+
+def _select(build, grid, views, labels, splits, objective_taus, layouts):
     best, table = None, []
     for view, descriptors in views:
         taus = sorted(descriptors)
         objective = [t for t in taus if any(abs(t - o) < 1e-9 for o in objective_taus)] or taus[:1]
-        for params in grid:
-            oof = {t: np.zeros(labels.shape[0]) for t in taus}
-            for train, test in splits:
-                rows = np.concatenate([descriptors[t][train] for t in taus])
-                head = build(params, rows.shape[1], rows.shape[0]).fit(
-                    rows, np.tile(labels[train], len(taus)))
-                for t in taus:
-                    oof[t][test] = score(head, descriptors[t][test])
-            thresholds = {t: best_threshold(oof[t], labels)[0] for t in taus}
-            inner_f1 = float(np.mean([f1_at(oof[t], labels, thresholds[t]) for t in objective]))
-            table.append({**view, **params, "inner_f1": inner_f1})
-            if best is None or inner_f1 > best.inner_f1 + 1e-12:
-                best = HeadChoice(dict(params), dict(view), thresholds, inner_f1, table)
+        for layout in layouts:
+            if layout not in LAYOUTS:
+                raise InputError(f"layout must be one of {LAYOUTS}, got {layout!r}")
+            for params in grid:
+                oof = {t: np.zeros(labels.shape[0]) for t in taus}
+                models = []
+                for train, test in splits:
+                    models.append(_fit_fold(build, params, layout, descriptors, labels, train))
+                    for t in taus:
+                        oof[t][test] = score(models[-1][t], descriptors[t][test])
+                thresholds = {t: best_threshold(oof[t], labels)[0] for t in taus}
+                inner_f1 = float(np.mean([f1_at(oof[t], labels, thresholds[t]) for t in objective]))
+                table.append({**view, "layout": layout, **params, "inner_f1": inner_f1})
+                if best is None or inner_f1 > best[0].inner_f1 + 1e-12:
+                    best = (HeadChoice(dict(params), {**view, "layout": layout}, thresholds,
+                                       inner_f1, table), InnerEnsemble(models))
     return best
 
 
-def fit_head(build: Builder, choice: HeadChoice, descriptors: dict[float, np.ndarray],
-             labels: np.ndarray):
-    """The chosen head fitted on every training event at every training fraction
-    (``descriptors``: the chosen view's)."""
-    taus = sorted(descriptors)
-    rows = np.concatenate([descriptors[t] for t in taus])
-    return build(choice.params, rows.shape[1], rows.shape[0]).fit(rows, np.tile(labels, len(taus)))
+def refit_ensemble(build: Builder, choice: HeadChoice, descriptors: dict[float, np.ndarray],
+                   labels: np.ndarray, groups: np.ndarray | None, n_splits: int,
+                   random_state: int) -> InnerEnsemble:
+    """The chosen candidate's inner heads again, from the same data and folds (a saved model's
+    heads are rebuilt this way rather than pickled)."""
+    splits = inner_splits(labels, groups, n_splits, random_state)
+    with threadpool_limits(1):
+        return InnerEnsemble([_fit_fold(build, choice.params, choice.view["layout"], descriptors,
+                                        labels, train) for train, _ in splits])
+
+
+def nearest(by_tau: dict, tau: float) -> float:
+    """The key of ``by_tau`` nearest ``tau`` (the larger one on a tie)."""
+    return min(by_tau, key=lambda t: (abs(t - tau), -t))
 
 
 def threshold_for(thresholds: dict[float, float], tau: float) -> float:
     """The threshold of the training fraction nearest ``tau`` (the larger one on a tie)."""
-    return thresholds[min(thresholds, key=lambda t: (abs(t - tau), -t))]
+    return thresholds[nearest(thresholds, tau)]

@@ -52,7 +52,7 @@ from ttsnet import filters
 from ttsnet.classifiers import CLASSIFIERS, best_params, fit_classifier
 from ttsnet.encoding import MAPPINGS, encode, frames_that_fit, level_neurons, prefix_length
 from ttsnet.errors import InputError
-from ttsnet.heads import GRIDS, HEADS, HeadChoice, fit_head, head_builder, score, select_head, threshold_for
+from ttsnet.heads import GRIDS, HEADS, HeadChoice, head_builder, refit_ensemble, select_head, threshold_for
 from ttsnet.nhnf import AXES, NORMS, nhnf
 from ttsnet.quantize import PercentileQuantizer
 from ttsnet.report import jsonable
@@ -204,14 +204,12 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
             self.train_descriptors_ = np.concatenate([descriptors[t] for t in taus])
             self._fit_paper_head(self.train_descriptors_, self.train_labels_)
             return self
-        build = head_builder(self.head, self.random_state)
-        self.head_choice_ = select_head(
-            build, GRIDS[self.head], self._views(responses), y,
-            None if groups is None else np.asarray(groups), [float(t) for t in self.objective_taus],
-            self.cv, self.random_state)
+        self.train_groups_ = None if groups is None else np.asarray(groups)
+        self.head_choice_, self.classifier_ = select_head(
+            head_builder(self.head, self.random_state), GRIDS[self.head], self._views(responses), y,
+            self.train_groups_, [float(t) for t in self.objective_taus], self.cv, self.random_state)
         descriptors = self._chosen(self._descriptors_of(responses, self.head_choice_.view["n_bins"]))
         self.train_descriptors_ = np.concatenate([descriptors[t] for t in taus])
-        self.classifier_ = fit_head(build, self.head_choice_, descriptors, y)
         return self
 
     def _train_taus(self) -> list[float]:
@@ -349,7 +347,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
             return {t: self.classifier_.predict_proba(self.scaler_.transform(d))[:, 1] - 0.5
                     for t, d in descriptors.items()}
         thresholds = self.head_choice_.thresholds
-        return {t: score(self.classifier_, d) - threshold_for(thresholds, t)
+        return {t: self.classifier_.score(d, t) - threshold_for(thresholds, t)
                 for t, d in descriptors.items()}
 
     def decision_function(self, X: Sequence[np.ndarray], tau: float = 1.0,
@@ -452,9 +450,12 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
                                    "inner_f1": c.inner_f1,
                                    "thresholds": [[t, v] for t, v in c.thresholds.items()]}
         (directory / "model.json").write_text(json.dumps(meta, indent=2))
-        np.savez(directory / "head.npz", low=self.quantizer_.low_, high=self.quantizer_.high_,
-                 groups=np.stack(self.groups_), descriptors=self.train_descriptors_,
-                 labels=self.train_labels_)
+        arrays = dict(low=self.quantizer_.low_, high=self.quantizer_.high_,
+                      groups=np.stack(self.groups_), descriptors=self.train_descriptors_,
+                      labels=self.train_labels_)
+        if getattr(self, "train_groups_", None) is not None:
+            arrays["groups_of_events"] = np.asarray(self.train_groups_).astype(str)
+        np.savez(directory / "head.npz", **arrays)
         for j, net in enumerate(self.networks_):
             net.save(directory / f"network_{j:02d}.npz")
 
@@ -510,8 +511,10 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
             taus = model._train_taus()
             n = descriptors.shape[0] // len(taus)
             per_tau = {t: descriptors[k * n:(k + 1) * n] for k, t in enumerate(taus)}
-            model.classifier_ = fit_head(head_builder(model.head, model.random_state),
-                                         model.head_choice_, per_tau, labels[:n])
+            model.train_groups_ = head["groups_of_events"] if "groups_of_events" in head.files else None
+            model.classifier_ = refit_ensemble(head_builder(model.head, model.random_state),
+                                               model.head_choice_, per_tau, labels[:n],
+                                               model.train_groups_, model.cv, model.random_state)
         return model
 
 

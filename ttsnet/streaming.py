@@ -20,7 +20,7 @@ from typing import Sequence
 import numpy as np
 
 from ttsnet.corpus import Corpus, Event
-from ttsnet.model import TTSNetClassifier
+from ttsnet.model import PAPER_PARAMS, TTSNetClassifier
 from ttsnet.preprocess import CausalPreprocessor, make_preprocessor
 from ttsnet.errors import ConfigError, InputError
 
@@ -78,7 +78,12 @@ class StreamingPredictor:
     @classmethod
     def fit(cls, corpus: Corpus, subjects: Sequence[str], config: StreamingConfig = StreamingConfig(),
             **model_params) -> "StreamingPredictor":
-        """Train on the recordings and events of ``subjects`` only."""
+        """Train on the recordings and events of ``subjects`` only.
+
+        The window model is TTSNet in :data:`ttsnet.model.PAPER_PARAMS` (full-window training,
+        Platt probabilities: the stream needs p(give) every frame), overridden by
+        ``model_params``. A window ends at the current frame, so even centred filters see no
+        frame after "now"."""
         subjects = set(subjects)
         keys = sorted(k for k in corpus.recordings if k[0] in subjects)
         if not keys:
@@ -91,7 +96,8 @@ class StreamingPredictor:
         keep = np.concatenate([rng.permutation(np.flatnonzero(labels == c))[: config.max_windows]
                                for c in (0, 1)])
         keep.sort()
-        model = TTSNetClassifier(**model_params).fit([windows[i] for i in keep], labels[keep])
+        model = TTSNetClassifier(**{**PAPER_PARAMS, **model_params}).fit(
+            [windows[i] for i in keep], labels[keep])
         return cls(model, CausalPreprocessor(pipeline), config)
 
     def reset(self) -> None:

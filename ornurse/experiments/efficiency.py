@@ -130,7 +130,10 @@ def _fit_models(corpus: Corpus, held_out: str, config: EfficiencyConfig):
     return turn, what, tune_thresholds(corpus, held_out, config)
 
 
-def _cached_models(corpus: Corpus, held_out: str, config: EfficiencyConfig):
+def fold_models(corpus: Corpus, held_out: str, config: EfficiencyConfig):
+    """``(turn, what, tuning)`` for held-out subject ``held_out``: the streaming TTSNet, the
+    next-instrument model (:func:`train_models`) and the proactive thresholds
+    (:func:`tune_thresholds`), read from ``config.cache_dir`` when trained before."""
     if config.cache_dir is None:
         return _fit_models(corpus, held_out, config)
     import joblib
@@ -153,7 +156,7 @@ def _cached_models(corpus: Corpus, held_out: str, config: EfficiencyConfig):
 def train_models(corpus: Corpus, held_out: str, config: EfficiencyConfig):
     """Streaming TTSNet and next-instrument model from every subject but ``held_out`` (cached
     under ``config.cache_dir``)."""
-    turn, what, _ = _cached_models(corpus, held_out, config)
+    turn, what, _ = fold_models(corpus, held_out, config)
     return turn, what
 
 
@@ -179,19 +182,23 @@ def tune_thresholds(corpus: Corpus, held_out: str, config: EfficiencyConfig) -> 
                 p = np.asarray(model.probability_vector(names[max(0, n - 3):n]), dtype=float)
                 top_p.append(float(p.max()))
                 hit.append(instruments[int(np.argmax(p))] == name)
-    top_p, hit = np.array(top_p), np.array(hit)
-
-    def lowest(budget: float) -> float:
-        for c in np.unique(top_p):
-            if np.sum((top_p >= c) & ~hit) <= budget * top_p.size:
-                return float(c)
-        return float("inf")
-
-    now, when = lowest(config.wrong_budget_now), lowest(config.wrong_budget_when)
+    top_p, hit = np.array(top_p), np.array(hit, dtype=bool)
+    now = lowest_threshold(top_p, hit, config.wrong_budget_now)
+    when = lowest_threshold(top_p, hit, config.wrong_budget_when)
     return {"present_now": now, "present_when": min(when, now), "inner_requests": int(top_p.size),
             "inner_top1": float(hit.mean()) if hit.size else 0.0,
             "inner_coverage_now": float(np.mean(top_p >= now)) if top_p.size else 0.0,
             "inner_coverage_when": float(np.mean(top_p >= min(when, now))) if top_p.size else 0.0}
+
+
+def lowest_threshold(top_p: np.ndarray, hit: np.ndarray, budget: float) -> float:
+    """The lowest c such that guesses with probability >= c are wrong on at most ``budget`` of
+    all ``top_p.size`` requests (inf when even the surest guesses exceed it)."""
+    top_p, hit = np.asarray(top_p, dtype=float), np.asarray(hit, dtype=bool)
+    for c in np.unique(top_p):
+        if np.sum((top_p >= c) & ~hit) <= budget * top_p.size:
+            return float(c)
+    return float("inf")
 
 
 def make_policies(turn, what, config: EfficiencyConfig, tuning: dict | None = None) -> dict:
@@ -231,8 +238,9 @@ class Episode:
     wall_s: float
     log: dict[str, list] = field(default_factory=dict)
     robot_contacts: int = 0  # frames with the arm touching the room, surgeon or patient
-    max_tool_speed_near_hand_m_s: float = 0.0
+    max_tool_speed_near_hand_m_s: float = 0.0  # the tool centre point
     questions: int = 0
+    max_handle_speed_near_hand_m_s: float = 0.0  # a carried handle (also pushed by the hand)
 
     def metrics(self) -> dict:
         served = [r for r in self.requests if r["delivered_step"] is not None]
@@ -257,6 +265,7 @@ class Episode:
             "functional_delay_s_mean": float(np.mean(delay)) if delay else 0.0,
             "robot_contacts": self.robot_contacts,
             "max_tool_speed_near_hand_m_s": self.max_tool_speed_near_hand_m_s,
+            "max_handle_speed_near_hand_m_s": self.max_handle_speed_near_hand_m_s,
             "per_request_idle_s": idle,
         }
 
@@ -288,7 +297,8 @@ def run_episode(env: ScrubNurseEnv, policy, subject: str, trial: int, max_reques
         requests = requests[:max_requests]
     return Episode(policy.name, subject, trial, requests, info["time_s"], policy.false_starts,
                    time.perf_counter() - start, log, contacts,
-                   float(env.unwrapped.controller.max_speed_near_hand), int(info.get("questions", 0)))
+                   float(env.unwrapped.controller.max_speed_near_hand), int(info.get("questions", 0)),
+                   float(env.unwrapped.controller.max_handle_speed_near_hand))
 
 
 def summarise(episodes: list[Episode]) -> dict:
@@ -311,7 +321,8 @@ def summarise(episodes: list[Episode]) -> dict:
         row["false_starts_per_procedure"] = float(np.mean([m["false_starts"] for m in ms]))
         row["questions_per_procedure"] = float(np.mean([m.get("questions", 0) for m in ms]))
         row["robot_contacts"] = int(sum(m.get("robot_contacts", 0) for m in ms))
-        row["max_tool_speed_near_hand_m_s"] = float(max(m.get("max_tool_speed_near_hand_m_s", 0.0) for m in ms))
+        for key in ("max_tool_speed_near_hand_m_s", "max_handle_speed_near_hand_m_s"):
+            row[key] = float(max(m.get(key, 0.0) for m in ms))
         out[name] = row
     if "reactive" in out:
         base = out["reactive"]["surgeon_idle_s_per_request"]
@@ -323,7 +334,7 @@ def summarise(episodes: list[Episode]) -> dict:
 def run_fold(corpus: Corpus, held_out: str, config: EfficiencyConfig) -> dict:
     """One held-out subject: its models (cached), thresholds, and every policy's episode."""
     start = time.perf_counter()
-    turn, what, tuning = _cached_models(corpus, held_out, config)
+    turn, what, tuning = fold_models(corpus, held_out, config)
     trained = time.perf_counter() - start
     env = ScrubNurseEnv(config=EnvConfig(surgeon=config.surgeon))
     episodes = [run_episode(env, policy, held_out, config.trial, config.max_requests, seed=config.seed)
@@ -362,6 +373,7 @@ COLUMNS = [("surgeon idle / request (s)", "surgeon_idle_s_per_request", "{:.2f}"
            ("concurrent activity", "concurrent_activity", "{:.1%}"),
            ("functional delay (s)", "functional_delay_s_mean", "{:+.2f}"),
            ("peak tool speed near hand (m/s)", "max_tool_speed_near_hand_m_s", "{:.3f}"),
+           ("peak handle speed near hand (m/s)", "max_handle_speed_near_hand_m_s", "{:.3f}"),
            ("robot contacts", "robot_contacts", "{:d}")]
 
 

@@ -230,3 +230,18 @@ def test_the_presentation_tracks_a_moving_palm_without_leaving_present(rig):
     rig.ctl.cancel(rig.t)
     assert rig.run_until(lambda: rig.ctl.phase == Phase.IDLE)
     assert rig.contacts == []
+
+
+def test_a_tiny_move_from_a_moving_state_is_planned_where_ruckig_cannot_synchronise():
+    # a state met in an episode: ruckig's time synchronisation fails numerically on it
+    q = [-1.435801136442022, -1.71275272189951, 1.736602862876259, -1.595439579029393,
+         -1.570816742190833, -1.8708709597167]
+    v = [-0.01907022763955019, 0.07075124282529424, -0.0707512428252938, 0.02389709151550396,
+         -3.371886854166932e-05, 0.07049263278269863]
+    a = [0, -2.659910577919759, 2.659910577919751, 0, 0, -2.432485846372995]
+    goal = [-1.436443204881925, -1.711498108704897, 1.735348249681646, -1.594690731864514,
+            -1.570818511692468, -1.869616542569818]
+    traj = JointTrajectory()
+    duration = traj.plan(0.0, q, v, a, goal)
+    assert 0.0 < duration < 0.2
+    np.testing.assert_allclose(traj.sample(duration)[0], goal, atol=1e-9)

@@ -1,30 +1,38 @@
-"""The efficiency experiment's metrics, on hand-made episodes."""
+"""The efficiency experiment's metrics, threshold choice, cache and report, on hand-made inputs."""
 
+import json
+
+import numpy as np
 import pytest
 
-from ornurse.experiments.efficiency import ANCHORS, EfficiencyConfig, Episode, format_table, summarise
+from ornurse.experiments import efficiency as eff
+from ornurse.experiments.efficiency import (ANCHORS, EfficiencyConfig, Episode, format_table,
+                                            lowest_threshold, summarise)
 
 
 def request(start, end, started, delivered, idle, wrong=0):
     return {"instrument": "scalpel", "start": start, "end": end, "started_step": started,
-            "delivered_step": delivered, "surgeon_idle_s": idle, "wrong_deliveries": wrong}
+            "delivered_step": delivered, "surgeon_idle_s": idle, "wrong_deliveries": wrong,
+            "idle_from_start_s": None if delivered is None else (delivered - started + 1) / 20.0}
 
 
-def episode(policy, requests, labels, phases, false_starts=0):
+def episode(policy, requests, labels, phases, false_starts=0, contacts=0, speed=0.1):
     return Episode(policy, "S01", 1, requests, len(labels) / 20.0, false_starts, 0.0,
-                   {"label": labels, "phase": phases})
+                   {"label": labels, "phase": phases}, contacts, speed, 2, speed + 0.1)
 
 
 def test_metrics_follow_their_definitions():
     # request frames [10, 20) shown from step 10; taken at step 29: 10 frames after its end
     reqs = [request(10, 20, 10, 29, 0.5)]
     labels = ["operating"] * 10 + ["request"] * 10 + ["wait"] * 10 + ["operating"] * 10
-    phases = ["idle"] * 20 + ["to_slot"] * 10 + ["ready"] * 5 + ["home"] * 5
-    m = episode("reactive", reqs, labels, phases).metrics()
+    phases = ["idle"] * 20 + ["to_slot"] * 10 + ["ready"] * 3 + ["staged"] * 2 + ["home"] * 5
+    m = episode("reactive", reqs, labels, phases, contacts=1, speed=0.2).metrics()
     assert m["functional_delay_s_mean"] == pytest.approx(10 / 20)
-    assert m["robot_idle_s"] == pytest.approx(25 / 20)  # idle and ready both count as idle
+    assert m["idle_from_start_s_mean"] == pytest.approx(20 / 20)
+    assert m["robot_idle_s"] == pytest.approx(25 / 20)  # idle, ready and staged count as idle
     assert m["concurrent_activity"] == pytest.approx(5 / 40)  # surgeon working while arm moves
     assert m["procedure_s"] == pytest.approx(2.0)
+    assert (m["robot_contacts"], m["max_tool_speed_near_hand_m_s"], m["questions"]) == (1, 0.2, 2)
 
 
 def test_an_early_delivery_has_a_negative_functional_delay():
@@ -33,18 +41,57 @@ def test_an_early_delivery_has_a_negative_functional_delay():
 
 
 def test_summary_pools_requests_and_compares_with_reactive():
-    eps = [episode("reactive", [request(0, 5, 0, 20, 1.0), request(30, 35, 40, 60, 3.0)], ["operating"] * 60, ["idle"] * 60),
+    eps = [episode("reactive", [request(0, 5, 0, 20, 1.0), request(30, 35, 40, 60, 3.0)], ["operating"] * 60,
+                   ["idle"] * 60, speed=0.2),
            episode("proactive", [request(0, 5, 0, 4, 0.0), request(30, 35, 40, 44, 1.0, wrong=1)], ["operating"] * 60,
-                   ["idle"] * 60, false_starts=2)]
+                   ["idle"] * 60, false_starts=2, contacts=3, speed=0.24)]
     s = summarise(eps)
     assert s["reactive"]["surgeon_idle_s_per_request"] == pytest.approx(2.0)
     assert s["proactive"]["idle_reduction_vs_reactive"] == pytest.approx(0.75)
     assert s["proactive"]["wrong_delivery_rate"] == pytest.approx(0.5)
     assert s["proactive"]["false_starts_per_procedure"] == 2.0
+    assert s["proactive"]["robot_contacts"] == 3
+    assert s["proactive"]["max_tool_speed_near_hand_m_s"] == pytest.approx(0.24)
     table = format_table({"policies": s, "anchors_s": ANCHORS})
     assert "| proactive | 1 | 0.50 |" in table and "1.30 s" in table
 
 
-def test_unknown_policies_are_rejected():
+def test_the_threshold_is_the_lowest_within_the_wrong_delivery_budget():
+    top_p = np.array([0.95, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1])
+    hit = np.array([True, True, False, True, True, False, True, False, False, True])
+    assert lowest_threshold(top_p, hit, 0.0) == pytest.approx(0.9)  # 0.8 is the first miss
+    assert lowest_threshold(top_p, hit, 0.1) == pytest.approx(0.6)  # one miss of ten allowed
+    assert lowest_threshold(top_p, hit, 0.2) == pytest.approx(0.4)
+    assert lowest_threshold(top_p[2:3], hit[2:3], 0.0) == float("inf")  # never sure enough
+
+
+def test_fold_models_are_trained_once_and_then_read_from_the_cache(tmp_path, monkeypatch):
+    from or_env.surgeon import SurgeonConfig, SyntheticSurgeon
+
+    corpus = SyntheticSurgeon(SurgeonConfig(n_subjects=2, n_trials=1)).corpus()
+    calls = []
+    monkeypatch.setattr(eff, "_fit_models", lambda c, s, cfg: calls.append(s) or ("turn", "what", {"t": 1}))
+    config = EfficiencyConfig(cache_dir=str(tmp_path))
+    assert eff.train_models(corpus, "S01", config) == ("turn", "what")
+    assert eff.train_models(corpus, "S01", config) == ("turn", "what")
+    assert calls == ["S01"]
+    eff.train_models(corpus, "S01", EfficiencyConfig(cache_dir=str(tmp_path), n_presentations=10))
+    assert calls == ["S01", "S01"]  # other settings, another entry
+
+
+def test_the_report_names_its_command_and_the_json_round_trips(tmp_path):
+    eps = [episode("reactive", [request(0, 5, 0, 20, 1.0)], ["operating"] * 30, ["idle"] * 30)]
+    results = {"config": {"trial": 1, "max_requests": None, "n_features": 10, "n_presentations": 3600},
+               "policies": summarise(eps), "anchors_s": ANCHORS, "runtime_s": 1.0,
+               "episodes": [{"policy": e.policy, "subject": e.subject, **e.metrics()} for e in eps]}
+    text = eff.write_efficiency(results, tmp_path, "python benchmarks/efficiency.py --quick")
+    assert "`python benchmarks/efficiency.py --quick`" in text
+    assert json.loads((tmp_path / "efficiency.json").read_text())["policies"]["reactive"]["requests"] == 1
+    assert (tmp_path / "efficiency.png").stat().st_size > 0
+
+
+def test_unknown_policies_and_bad_budgets_are_rejected():
     with pytest.raises(ValueError, match="unknown"):
         EfficiencyConfig(policies=("psychic",))
+    with pytest.raises(ValueError, match="wrong_budget"):
+        EfficiencyConfig(wrong_budget_now=0.1, wrong_budget_when=0.05)

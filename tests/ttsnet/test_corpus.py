@@ -122,6 +122,23 @@ def test_an_events_only_corpus_with_a_signals_file_is_an_error(tmp_path):
         load_corpus(d, signals=False)
 
 
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(names=st.lists(st.text(string.ascii_letters + "_-. ", min_size=1, max_size=8)
+                      .filter(str.strip), min_size=1, max_size=12, unique=True),
+       lengths=st.lists(st.integers(0, 40), min_size=2, max_size=6), seed=st.integers(0, 99))
+def test_any_events_only_corpus_round_trips_its_request_sequences(tmp_path_factory, names,
+                                                                  lengths, seed):
+    rng = np.random.default_rng(seed)
+    events = [Event(f"S{s}", 1, 3 * k, 3 * k + 2, "give", names[rng.integers(len(names))])
+              for s, n in enumerate(lengths) for k in range(n)]
+    corpus = Corpus(20.0, [], names, events)
+    d = tmp_path_factory.mktemp("events_only")
+    save_corpus(corpus, d)
+    back = load_corpus(d)
+    assert back.events_only and back.instruments == names
+    assert back.instrument_sequences() == corpus.instrument_sequences()
+
+
 def test_events_only_check_names_overlaps_unknown_instruments_and_silent_subjects(tmp_path,
                                                                                  capsys):
     from ornurse.cli import main

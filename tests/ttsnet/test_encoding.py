@@ -120,3 +120,13 @@ def test_nhnf_prefix_window_ignores_later_spikes():
 def test_nhnf_rejects_bad_arguments(kwargs, message):
     with pytest.raises(ValueError, match=message):
         nhnf(SPIKES, 250, **kwargs)
+
+
+def test_contiguous_mapping_gives_each_level_a_block_of_neighbouring_neurons():
+    groups = level_neurons(40, 5, 200, seed=3, mapping="contiguous")
+    assert groups[0].tolist() == [0, 1, 2, 3, 4] and groups[39].tolist() == [195, 196, 197, 198, 199]
+
+
+def test_nhnf_window_norm_divides_counts_by_the_window_length_in_ms():
+    assert nhnf(SPIKES, 250, n_bins=2, axis="neuron", norm="window").tolist() == [
+        [2 / 250, 2 / 250], [0.0, 0.0]]

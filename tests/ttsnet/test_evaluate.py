@@ -8,7 +8,7 @@ import pytest
 from or_env.surgeon import SurgeonConfig, SyntheticSurgeon
 from ornurse.cli import main
 from ttsnet.corpus import Corpus, save_corpus
-from ttsnet.evaluate import DEFAULT_TAUS, EvalConfig, auc, evaluate, summarise
+from ttsnet.evaluate import DEFAULT_TAUS, EvalConfig, auc, evaluate, summarise, with_history
 
 
 @pytest.fixture(scope="module")
@@ -34,13 +34,43 @@ def test_summary_gives_mean_median_and_mad_per_tau():
 
 
 def test_results_follow_the_documented_schema(small_corpus):
-    results = evaluate(small_corpus, EvalConfig(**TINY))
+    results = evaluate(small_corpus, EvalConfig(**dict(TINY, methods=("ttsnet", "no-snn"))))
     assert set(results) == {"corpus", "config", "methods", "runtime_s"}
     ttsnet = results["methods"]["ttsnet"]
     assert list(ttsnet["f1"]) == ["0.1", "0.5", "1.0"]
     assert [f["subject"] for f in ttsnet["folds"]] == small_corpus.subjects[:2]
-    assert all(0.0 <= v <= 1.0 for v in ttsnet["f1"].values())
+    for name in ("ttsnet", "no-snn"):
+        method = results["methods"][name]
+        for key in ("f1", "roc_auc", "give_rate"):
+            assert list(method[key]) == ["0.1", "0.5", "1.0"]
+            assert all(0.0 <= v <= 1.0 for v in method[key].values())
+            assert all(list(fold[key]) == ["0.1", "0.5", "1.0"] for fold in method["folds"])
+        assert 0 <= method["single_class_folds"] <= 2
     assert results["corpus"]["give"] + results["corpus"]["keep"] == results["corpus"]["events"]
+
+
+def test_the_mean_roc_auc_skips_folds_without_a_score():
+    folds = [{"subject": s, "f1": {"0.5": 0.5}, "roc_auc": {"0.5": v}, "give_rate": {"0.5": g}}
+             for s, v, g in zip("abc", (0.6, None, 0.8), (0.4, 1.0, 0.5))]
+    s = summarise(folds, (0.5,))
+    assert s["roc_auc"]["0.5"] == pytest.approx(0.7)
+    assert s["give_rate"]["0.5"] == pytest.approx(1.9 / 3)
+    assert s["single_class_folds"] == 1
+
+
+def test_events_with_history_repeat_the_first_frame_before_the_recording():
+    stream = np.arange(10.0)[:, None]
+    assert with_history(stream, 5, 8, 3)[:, 0].tolist() == [2, 3, 4, 5, 6, 7]
+    assert with_history(stream, 1, 3, 3)[:, 0].tolist() == [0, 0, 0, 1, 2]
+
+
+def test_the_paper_reading_is_this_projects_earlier_configuration():
+    params = EvalConfig.paper_config().ttsnet_params()
+    assert params["head"] == "paper" and params["kernels"] == ("RS", "FS")
+    assert params["filter_mode"] == "centred" and params["train_taus"] is None
+    assert EvalConfig.paper_config().lead_in == 0
+    default = EvalConfig().ttsnet_params()
+    assert default["kernels"] == ("RS", "LTS") and default["lead_in"] > 0
 
 
 def test_the_same_seed_gives_the_same_results(small_corpus):
@@ -83,7 +113,17 @@ def test_eval_command_writes_results_json(small_corpus, tmp_path, capsys):
     results = json.loads((tmp_path / "r.json").read_text())
     assert list(results["methods"]["ttsnet"]["f1"]) == ["0.2", "1.0"]
     assert results["config"]["quick"] is True
-    assert "| ttsnet |" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "| ttsnet |" in out and "ROC@0.2" in out
+
+
+def test_eval_command_runs_the_paper_configuration(small_corpus, tmp_path):
+    save_corpus(small_corpus, tmp_path / "c")
+    code = main(["eval", str(tmp_path / "c"), "--out", str(tmp_path / "r.json"), "--quick",
+                 "--taus", "1.0", "--config", "paper"])
+    assert code == 0
+    results = json.loads((tmp_path / "r.json").read_text())
+    assert results["config"]["reading"] == "paper" and results["config"]["kernels"] == ["RS", "FS"]
 
 
 def test_eval_command_reports_a_missing_corpus_in_one_line(tmp_path, capsys):

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from ttsnet.filters import (FILTERS, FeatureSpec, apply_filter, extract, feature_table,
+from ttsnet.filters import (FILTERS, KERNELS, FeatureSpec, apply_filter, extract, feature_table,
                             rank_features, select_features)
 
 
@@ -115,3 +115,36 @@ def test_rank_rejects_mismatched_labels_and_channels():
         rank_features(segs, y, ["a", "b"])
     with pytest.raises(ValueError, match="two classes"):
         rank_features(segs, np.zeros(10, dtype=int), ["a", "b", "c"])
+
+
+@pytest.mark.parametrize("name", FILTERS)
+def test_a_causal_filter_reads_no_frame_after_the_one_it_reports(name):
+    rng = np.random.default_rng(4)
+    x = rng.normal(size=(60, 2))
+    changed = x.copy()
+    changed[25:] = rng.normal(size=(35, 2))
+    assert np.array_equal(apply_filter(x, name, causal=True)[:25],
+                          apply_filter(changed, name, causal=True)[:25])
+
+
+def test_a_causal_filter_is_the_centred_one_delayed_by_its_radius():
+    x = np.random.default_rng(5).normal(size=80)
+    r = KERNELS["gabor_2"].size // 2  # sigma 2.5 frames, radius ceil(3 sigma) = 8
+    assert r == 8
+    assert apply_filter(x, "gabor_2", causal=True)[2 * r:] == pytest.approx(
+        apply_filter(x, "gabor_2")[r:-r])
+
+
+def test_selection_can_rank_on_prefixes_and_keep_one_filter_per_channel():
+    rng = np.random.default_rng(6)
+    segs, labels = [], []
+    for k in range(60):
+        x = rng.normal(size=(20, 3))
+        if k % 2:
+            x[:4, 1] += 3.0  # channel 1 tells the classes apart in the first frames only
+            x[10:, 2] += 3.0  # channel 2 only late
+        segs.append(x)
+        labels.append(k % 2)
+    early = select_features(segs, np.array(labels), ["a", "b", "c"], m=2, one_per_channel=True,
+                            causal=True, prefix_taus=(0.1, 0.2))
+    assert early[0].channel == 1 and len({s.channel for s in early}) == 2

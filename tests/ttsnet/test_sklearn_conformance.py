@@ -16,6 +16,7 @@ from sklearn.utils.estimator_checks import parametrize_with_checks
 
 from ttsnet.baselines.hmm import HMMTurnClassifier
 from ttsnet.baselines.ishii import IshiiClassifier
+from ttsnet.baselines.rf_stats import RFStatsClassifier
 from ttsnet.baselines.snn_png import SNNPNGClassifier
 from ttsnet.model import TTSNetClassifier
 from ttsnet.preprocess import DropoutFiller, EWMASmoother, ZNormalizer
@@ -54,7 +55,8 @@ def test_transformers_pass_scikit_learn_checks(estimator, check):
 def _classifiers():
     small = dict(n_features=2, n_presentations=5, cv=2)
     return [TTSNetClassifier(**small), HMMTurnClassifier(n_restarts=1, n_iter=5),
-            IshiiClassifier(cv=2), SNNPNGClassifier(n_templates=2)]
+            IshiiClassifier(cv=2), SNNPNGClassifier(n_templates=2),
+            RFStatsClassifier(n_estimators=5, cv=2)]
 
 
 # every check of scikit-learn's API suite that does not build a 2-D data matrix

@@ -9,7 +9,8 @@ Statistics of each of the M channels over the observed frames x[0..k-1] (k = cei
 
     MEAN, STD, MIN, MAX, LAST (x[k-1]), DELTA (x[k-1] - x[0]), SLOPE (least-squares slope, per frame)
 
-so 7 M features. The forest: ``n_estimators`` trees, each on a bootstrap of
+so 7 M features. The inner folds' forests (one per fold, pooled over the training taus) are
+kept as an ensemble (:class:`ttsnet.heads.InnerEnsemble`). A forest: ``n_estimators`` trees, each on a bootstrap of
 :data:`MAX_SAMPLES` of the rows, ``min_samples_leaf`` chosen on the inner folds from
 :data:`LEAF_GRID`, balanced class weights; its give score is its p(give).
 """
@@ -27,7 +28,7 @@ from sklearn.utils.validation import check_is_fitted
 
 from ttsnet.baselines.inputs import check_events, encode_labels, observed_prefixes
 from ttsnet.encoding import prefix_length
-from ttsnet.heads import fit_head, score, select_head, threshold_for
+from ttsnet.heads import select_head, threshold_for
 from ttsnet.model import DEFAULT_TRAIN_TAUS, OBJECTIVE_TAUS
 from ttsnet.sklearn_api import event_list_tags
 
@@ -67,7 +68,7 @@ class RFStatsClassifier(ClassifierMixin, BaseEstimator):
         "n_jobs": [Integral, None],
     }
 
-    def __init__(self, n_estimators: int = 100, train_taus: Sequence[float] = DEFAULT_TRAIN_TAUS,
+    def __init__(self, n_estimators: int = 60, train_taus: Sequence[float] = DEFAULT_TRAIN_TAUS,
                  objective_taus: Sequence[float] = OBJECTIVE_TAUS, cv: int = 3,
                  random_state: int = 0, n_jobs: int = 1):
         self.n_estimators = n_estimators
@@ -82,7 +83,7 @@ class RFStatsClassifier(ClassifierMixin, BaseEstimator):
 
     @_fit_context(prefer_skip_nested_validation=True)
     def fit(self, X: Sequence[np.ndarray], y, groups=None) -> "RFStatsClassifier":
-        """Choose the leaf size and thresholds on inner folds, fit the forest on all prefixes."""
+        """Choose the leaf size and thresholds on inner folds; keep the inner forests."""
         taus = sorted({float(t) for t in self.train_taus})
         for tau in taus + [float(t) for t in self.objective_taus]:
             prefix_length(1, tau)
@@ -90,10 +91,10 @@ class RFStatsClassifier(ClassifierMixin, BaseEstimator):
         self.classes_, y = encode_labels(y, len(X))
         self.n_features_in_ = X[0].shape[1]
         features = {t: self._features(X, t) for t in taus}
-        self.choice_ = select_head(self._build, [{"min_samples_leaf": n} for n in LEAF_GRID],
-                                   [({}, features)], y, None if groups is None else np.asarray(groups),
-                                   [float(t) for t in self.objective_taus], self.cv, self.random_state)
-        self.forest_ = fit_head(self._build, self.choice_, features, y)
+        self.choice_, self.forest_ = select_head(
+            self._build, [{"min_samples_leaf": n} for n in LEAF_GRID], [({}, features)], y,
+            None if groups is None else np.asarray(groups), [float(t) for t in self.objective_taus],
+            self.cv, self.random_state, layouts=("pooled",))
         return self
 
     def _build(self, params: dict, n_columns: int, n_rows: int) -> RandomForestClassifier:
@@ -110,11 +111,13 @@ class RFStatsClassifier(ClassifierMixin, BaseEstimator):
         """Give score of the first ``tau`` of each event: p(give) minus the tau's threshold."""
         check_is_fitted(self, "forest_")
         X = check_events(X, self.n_features_in_)
-        return score(self.forest_, self._features(X, float(tau))) - threshold_for(self.choice_.thresholds, float(tau))
+        tau = float(tau)
+        return self.forest_.score(self._features(X, tau), tau) - threshold_for(self.choice_.thresholds, tau)
 
     def predict(self, X: Sequence[np.ndarray], tau: float = 1.0) -> np.ndarray:
         """Give iff the score reaches the threshold chosen on the inner folds."""
-        return self.classes_[(self.decision_function(X, tau) >= 0).astype(np.int64)]
+        give = self.decision_function(X, tau) >= 0
+        return self.classes_[give.astype(np.int64)]
 
     def predict_at(self, events: Sequence[np.ndarray], tau: float) -> np.ndarray:
         """The evaluation protocol's entry point: :meth:`predict` on the first ``tau``."""

@@ -33,6 +33,7 @@ from ttsnet.errors import InputError
 
 SMOOTHINGS = ("witten_bell", "kneser_ney", "backoff")
 RUN_CAP = 8  # run lengths above this count as this many
+CHUNK = 4096  # histories scored at once (bounds the count arrays to CHUNK x V x levels)
 
 
 @dataclass(frozen=True)
@@ -112,24 +113,6 @@ class NgramModel:
                 self.run_continuation[k].setdefault(context[:-1], np.zeros(V))[:] += c > 0
         return self
 
-    def _levels(self, history: Sequence[int], context: int, run_length: bool
-                ) -> list[tuple[dict, dict | None, tuple[int, ...]]]:
-        """(counts, continuation counts or None at the finest level, key) of each level,
-        coarsest first."""
-        padded = [0] * context + [int(i) for i in history]
-        keys = [tuple(padded[len(padded) - k:]) for k in range(context + 1)]
-        tables = [self.counts[k] for k in range(context + 1)]
-        lower = [self.continuation[k] for k in range(context)]
-        if run_length:
-            run = 0
-            while run < min(len(history), RUN_CAP) and history[-1 - run] == history[-1]:
-                run += 1
-            keys.append(keys[-1] + (-run,))
-            tables.append(self.runs[context])
-            lower.append(self.run_continuation[context])
-        return [(table, lower[i] if i < len(lower) else None, key)
-                for i, (table, key) in enumerate(zip(tables, keys))]
-
     def proba(self, history: Sequence[int], config: NgramConfig) -> np.ndarray:
         """(V,) P(next id | ``history``: the trial's ids so far, oldest first), sums to 1."""
         return self.proba_histories([list(history)], [config])[0, 0]
@@ -146,39 +129,52 @@ class NgramModel:
 
     def proba_histories(self, histories: Sequence[Sequence[int]],
                         configs: Sequence[NgramConfig]) -> np.ndarray:
-        """(len(configs), len(histories), V): P(next | history) under each config; each
-        context is looked up once per (context, run_length) and the smoothing runs over all
-        histories at once."""
-        V = self.n_instruments
-        out = np.empty((len(configs), len(histories), V))
-        groups: dict[tuple[int, bool], list[int]] = {}
-        for j, config in enumerate(configs):
+        """(len(configs), len(histories), V): P(next | history) under each config. Every
+        context is looked up once for all configs, and each smoothing runs over all histories
+        at once (in chunks of ``CHUNK`` histories)."""
+        for config in configs:
             if config.context > self.max_context:
                 raise InputError(f"config.context {config.context} exceeds the fitted "
                                  f"max_context {self.max_context}")
-            groups.setdefault((config.context, config.run_length), []).append(j)
-        zeros = np.zeros(V)
-        for (context, run_length), members in groups.items():
-            # per level: raw counts, continuation counts, seen (a row stops at its first
-            # unseen level: no finer context was seen either)
-            levels = []
-            alive = np.ones(len(histories), dtype=bool)
-            per_row = [self._levels(h, context, run_length) for h in histories]
-            for level in range(len(per_row[0]) if per_row else 0):
-                raw = np.empty((len(histories), V))
-                cont = np.empty((len(histories), V))
-                for i, row in enumerate(per_row):
-                    table, continuation, key = row[level]
-                    counts = table.get(key) if alive[i] else None
-                    if counts is None:
-                        alive[i] = False
-                        raw[i] = cont[i] = zeros
-                    else:
-                        raw[i] = counts
-                        cont[i] = counts if continuation is None else continuation[key]
-                levels.append((raw, cont, alive.copy()))
-            for j in members:
-                out[j] = _smooth(levels, configs[j], len(histories), V)
+        if len(histories) > CHUNK:
+            return np.concatenate([self.proba_histories(histories[a:a + CHUNK], configs)
+                                   for a in range(0, len(histories), CHUNK)], axis=1)
+        V, n = self.n_instruments, len(histories)
+        K = max((c.context for c in configs), default=0)
+        with_runs = sorted({c.context for c in configs if c.run_length})
+        # per level k: raw counts, continuation counts, whether the context was seen (a row
+        # stops at its first unseen level: no finer context was seen either)
+        raw, cont = np.zeros((K + 1, n, V)), np.zeros((K + 1, n, V))
+        seen = np.zeros((K + 1, n), dtype=bool)
+        run_raw, run_cont = np.zeros((K + 1, n, V)), np.zeros((K + 1, n, V))
+        run_seen = np.zeros((K + 1, n), dtype=bool)
+        for i, history in enumerate(histories):
+            padded = [0] * K + [int(h) for h in history]
+            run = 0
+            while run < min(len(history), RUN_CAP) and history[-1 - run] == history[-1]:
+                run += 1
+            for k in range(K + 1):
+                key = tuple(padded[len(padded) - k:])
+                counts = self.counts[k].get(key)
+                if counts is None:
+                    break
+                seen[k, i], raw[k, i] = True, counts
+                if k < self.max_context:
+                    cont[k, i] = self.continuation[k][key]
+                if k in with_runs:
+                    run_cont[k, i] = self.run_continuation[k][key]
+                    by_run = self.runs[k].get(key + (-run,))
+                    if by_run is not None:
+                        run_seen[k, i], run_raw[k, i] = True, by_run
+        out = np.empty((len(configs), n, V))
+        for j, config in enumerate(configs):
+            c = config.context
+            levels = [(raw[k], cont[k], seen[k]) for k in range(c)]
+            if config.run_length:
+                levels += [(raw[c], run_cont[c], seen[c]), (run_raw[c], run_raw[c], run_seen[c])]
+            else:
+                levels.append((raw[c], raw[c], seen[c]))
+            out[j] = _smooth(levels, config, n, V)
         return out
 
     _TABLES = ("counts", "runs", "continuation", "run_continuation")
@@ -220,9 +216,13 @@ def _smooth(levels: list[tuple[np.ndarray, np.ndarray, np.ndarray]], config: Ngr
         else:
             new = (c + config.discount) / (n + config.discount * n_instruments)
         p = np.where(seen[:, None], new, p)
-    if config.temperature != 1.0:
-        p = p ** (1.0 / config.temperature)
-    return p / p.sum(axis=1, keepdims=True)
+    return temper(p, config.temperature)
+
+
+def temper(proba: np.ndarray, temperature: float) -> np.ndarray:
+    """Rows of ``proba`` raised to 1/``temperature`` and renormalised."""
+    p = proba if temperature == 1.0 else proba ** (1.0 / temperature)
+    return p / p.sum(axis=-1, keepdims=True)
 
 
 def config_to_dict(config: NgramConfig) -> dict:

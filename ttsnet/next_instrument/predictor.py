@@ -22,7 +22,7 @@ from ttsnet.corpus import Corpus
 from ttsnet.errors import InputError
 from ttsnet.loso import run_folds
 from ttsnet.next_instrument.hmm import InstrumentHMM
-from ttsnet.next_instrument.ngram import NgramConfig, NgramModel, config_to_dict
+from ttsnet.next_instrument.ngram import NgramConfig, NgramModel, config_to_dict, temper
 from ttsnet.next_instrument.scores import log_loss
 from ttsnet.next_instrument.sequences import (
     history_ids,
@@ -74,17 +74,12 @@ def select_ngram(trials: Mapping[tuple[str, int], Sequence[int]], n_instruments:
               for j in range(len(grid))]
     best = int(np.argmin(losses))  # first of equals: the shortest context
     held_out = np.vstack([probas[best] for _, probas in folds])
-    tempered = [log_loss(_temper(held_out, t), y) for t in TEMPERATURES]
+    tempered = [log_loss(temper(held_out, t), y) for t in TEMPERATURES]
     temperature = TEMPERATURES[int(np.argmin(tempered))]
     return replace(grid[best], temperature=temperature), {
         "rule": f"leave-one-subject-out log loss over {len(subjects)} training subjects",
         "log_loss": {_label(c): loss for c, loss in zip(grid, losses)},
         "temperature_log_loss": dict(zip(map(str, TEMPERATURES), tempered))}
-
-
-def _temper(proba: np.ndarray, temperature: float) -> np.ndarray:
-    p = proba ** (1.0 / temperature)
-    return p / p.sum(axis=1, keepdims=True)
 
 
 def _label(config: NgramConfig) -> str:
