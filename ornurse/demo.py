@@ -24,8 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ornurse.experiments.efficiency import EfficiencyConfig, Episode, make_policies, run_episode, summarise, \
-    train_models
+from ornurse.experiments.efficiency import EfficiencyConfig, Episode, fold_models, make_policies, \
+    run_episode, summarise
 from or_env.env import EnvConfig, ScrubNurseEnv
 from or_env.surgeon import SurgeonConfig, default_corpus
 from or_env.video import VideoWriter
@@ -177,28 +177,6 @@ def command_line(args: argparse.Namespace) -> str:
     return " ".join(parts)
 
 
-def cached_models(corpus, subject: str, config: EfficiencyConfig, directory: Path):
-    """``train_models(corpus, subject, config)``, loaded from ``directory`` when the same
-    configuration was trained before (the key hashes the config and the package version)."""
-    import hashlib
-
-    import joblib
-
-    from ornurse import __version__
-
-    key = hashlib.sha256(f"{__version__} {subject} {config!r} {corpus.statistics()!r}".encode()).hexdigest()[:16]
-    path = directory / f"models-{key}.joblib"
-    if path.exists():
-        try:
-            return joblib.load(path), True
-        except Exception:  # a cache from an incompatible build: train again and overwrite it
-            path.unlink()
-    models = train_models(corpus, subject, config)
-    directory.mkdir(parents=True, exist_ok=True)
-    joblib.dump(models, path)
-    return models, False
-
-
 def run(args: argparse.Namespace) -> int:
     """Train, run both policies, write the videos, the plot and the summary into ``args.out``."""
     if args.quick:
@@ -211,16 +189,22 @@ def run(args: argparse.Namespace) -> int:
     config = EfficiencyConfig(subjects=(args.subject,), max_requests=requests,
                               n_presentations=args.presentations, n_features=args.networks,
                               policies=("proactive", "reactive"), surgeon=surgeon,
-                              streaming=StreamingConfig(max_windows=800))
+                              streaming=StreamingConfig(max_windows=800),
+                              cache_dir=str(args.out / "models"))
+    def cache_files() -> set[Path]:
+        return set((args.out / "models").glob("*.joblib"))
+
+    before = cache_files()
     print(f"training on every surgeon but {args.subject}: streaming TTSNet "
           f"({config.n_features} networks x {args.presentations} presentations) and the "
           "next-instrument model...", flush=True)
-    (turn, what), from_cache = cached_models(corpus, args.subject, config, args.out / "models")
+    turn, what, tuning = fold_models(corpus, args.subject, config)
+    from_cache = cache_files() == before  # nothing new written: the models came from the cache
     print(f"models {'loaded from the cache' if from_cache else 'trained'} "
           f"({time.perf_counter() - start:.0f} s)", flush=True)
     env = ScrubNurseEnv(render_mode="rgb_array", config=EnvConfig(surgeon=surgeon), width=400, height=300)
     episodes, cues = [], {}
-    for name, policy in make_policies(turn, what, config).items():
+    for name, policy in make_policies(turn, what, config, tuning).items():
         with VideoWriter(args.out / f"{name}.mp4", fps=env.metadata["render_fps"] / VIDEO_EVERY) as video, \
                 progress_bar(desc=f"{name} procedure", unit="frame") as bar:
             recorder = Recorder(list(corpus.channels), video)

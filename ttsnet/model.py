@@ -38,7 +38,7 @@ eq. (8) divided by the spike count, RS+FS, full-event training, Platt + argmax).
 from __future__ import annotations
 
 import json
-from numbers import Integral, Real
+from numbers import Integral
 from pathlib import Path
 from typing import Sequence
 

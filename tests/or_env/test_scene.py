@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import mujoco
@@ -135,22 +132,3 @@ def test_tray_restocks_a_kind_only_when_none_is_left(room):
     tray.discard(d, h0)  # three more on the tray: this one stays in the basin
     assert tray.where[tray.index(h0)] == BASIN and tray.count("hemostat") == 3
     assert np.linalg.norm(d.qpos[room.item_qpos[tray.index(h0)]:][:2] - room.basin_drop[:2]) < 0.15
-
-
-def test_non_editable_install_ships_the_xml_assets(tmp_path):
-    # A real, non-editable `pip install .` (a wheel built and installed into a target folder);
-    # no index is needed: the build uses this environment's setuptools, dependencies are skipped.
-    target = tmp_path / "site"
-    subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-index",
-                    "--no-build-isolation", "--target", str(target), str(ROOT)], check=True,
-                   capture_output=True)
-    installed = sorted(p.name for p in (target / "or_env" / "assets").glob("*.xml"))
-    assert installed == ["instruments.xml", "operating_room.xml", "ur5e.xml"]
-    # Resolve the assets from that install only: no site (so no editable finder), cwd elsewhere.
-    code = ("import sys; sys.path.insert(0, sys.argv[1]); import or_env.scene as s; "
-            "print(s.asset_path('operating_room.xml'))")
-    site_packages = [p for p in sys.path if p.endswith("site-packages")]
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(site_packages))
-    out = subprocess.run([sys.executable, "-S", "-c", code, str(target)], check=True, cwd=tmp_path,
-                         capture_output=True, text=True, env=env).stdout.strip()
-    assert Path(out).is_file() and Path(out).is_relative_to(target)

@@ -22,7 +22,7 @@ def test_quick_demo_writes_both_videos_the_timeline_the_still_and_the_summary(tm
     rows = [line for line in summary.splitlines() if line.startswith(("| proactive", "| reactive"))]
     assert len(rows) == 2 and all(row.split("|")[2].strip() == "3" for row in rows)  # 3 requests each
     assert "| proactive" in capsys.readouterr().out
-    assert len(list((tmp_path / "models").glob("models-*.joblib"))) == 1
+    assert len(list((tmp_path / "models").glob("S01-*.joblib"))) == 1
     # The same command again, through the CLI: the models load from the cache, same table.
     assert cli_main(["demo", "--quick", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out

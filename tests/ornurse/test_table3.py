@@ -53,6 +53,6 @@ def test_the_experiment_reads_an_events_only_corpus_and_names_its_protocol(tmp_p
     paths = write_table3(results, tmp_path / "out")
     assert [p.name for p in paths] == [f"{stem}.json", f"{stem}.md", f"{stem}.png"]
     text = paths[1].read_text()
-    assert results["protocol"] in text and "| Robot (calibrated n-gram) |" in text
+    assert results["protocol"] in text and "| Robot (calibrated model) |" in text
     assert json.loads(paths[0].read_text())["corpus"]["subjects"] == 3
     assert method_table(results).count("\n") == 2 + 3 - 1

@@ -84,7 +84,13 @@ def test_folds_run_on_a_dask_local_cluster_with_the_same_numbers(small_corpus):
     config = EvalConfig(**TINY)
     local = evaluate(small_corpus, config)
     dask = evaluate(small_corpus, config, backend="dask")
-    assert dask["methods"]["ttsnet"]["folds"] == local["methods"]["ttsnet"]["folds"]
+    for d, l in zip(dask["methods"]["ttsnet"]["folds"], local["methods"]["ttsnet"]["folds"]):
+        assert {k: d[k] for k in ("subject", "f1", "roc_auc", "give_rate")} == \
+            {k: l[k] for k in ("subject", "f1", "roc_auc", "give_rate")}
+        # the inner-fold thresholds may differ in the last digits between processes (BLAS
+        # results are not bit-reproducible across them); the scores above are identical
+        assert d["fit"]["thresholds"] == pytest.approx(l["fit"]["thresholds"], rel=1e-9, abs=1e-12)
+        assert d["fit"]["view"] == l["fit"]["view"] and d["fit"]["features"] == l["fit"]["features"]
 
 
 def test_fewer_than_two_subjects_is_a_clear_error(small_corpus):

@@ -41,7 +41,7 @@ model is trained on full events and evaluated on the first ``tau`` of each event
 
 from __future__ import annotations
 
-from numbers import Integral, Real
+from numbers import Integral
 from typing import Sequence
 
 import numpy as np

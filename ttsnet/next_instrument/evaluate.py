@@ -3,8 +3,9 @@
 Every method predicts a distribution over the corpus instruments for each request of the
 held-out subject: the six Table 3 methods from the trigram of the three previous requests
 (``oversample=True`` is the paper's protocol, section V.D), ``counts`` a back-off trigram count
-table (the reference the robot must not lose to), ``robot`` the calibrated n-gram of
-:mod:`ttsnet.next_instrument.predictor`, chosen on the training subjects alone.
+table (the reference the robot must not lose to), ``robot`` the calibrated model of
+:mod:`ttsnet.next_instrument.predictor` (an n-gram, optionally mixed with a feature
+regression), chosen on the training subjects alone.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from ttsnet.errors import InputError
 from ttsnet.loso import run_folds
 from ttsnet.next_instrument.baselines import BASELINES, fit_baseline, predicted_ids
 from ttsnet.next_instrument.hmm import InstrumentHMM
-from ttsnet.next_instrument.ngram import NgramConfig, NgramModel, config_to_dict
+from ttsnet.next_instrument.ngram import NgramConfig, NgramModel
 from ttsnet.next_instrument.predictor import fit_robot
 from ttsnet.next_instrument.scores import score_predictions
 from ttsnet.next_instrument.sequences import id_sequences, trigram_dataset
@@ -142,11 +143,12 @@ def _run_fold(data: dict, subject: str, config: dict) -> dict[str, dict]:
             trials = {k: ids for k, ids in data["trials"].items() if k[0] != subject}
             held_out = [ids for k, ids in data["trials"].items() if k[0] == subject]
             if method == "counts":
-                model, chosen = NgramModel(V, COUNTS.context).fit(trials.values()), COUNTS
+                model = NgramModel(V, COUNTS.context).fit(trials.values())
+                entry["proba"] = model.proba_rows(held_out, COUNTS)
             else:
-                model, chosen, _ = fit_robot(trials, V)
-                entry["chosen"] = config_to_dict(chosen)
-            entry["proba"] = model.proba_rows(held_out, chosen)
+                robot, _ = fit_robot(trials, V)
+                entry["chosen"] = robot.chosen()
+                entry["proba"] = robot.proba_rows(held_out)
         else:
             if method == "hmm":
                 model = InstrumentHMM(n_symbols=V + 1, random_state=seed,

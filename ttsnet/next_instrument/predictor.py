@@ -21,6 +21,7 @@ from sklearn.utils.validation import check_is_fitted
 from ttsnet.corpus import Corpus
 from ttsnet.errors import InputError
 from ttsnet.loso import run_folds
+from ttsnet.next_instrument.features import FeatureModel, trial_features
 from ttsnet.next_instrument.hmm import InstrumentHMM
 from ttsnet.next_instrument.ngram import NgramConfig, NgramModel, config_to_dict, temper
 from ttsnet.next_instrument.scores import log_loss
@@ -34,6 +35,7 @@ from ttsnet.next_instrument.sequences import (
 PREDICTOR_METHODS = ("robot", "hmm")
 _PREDICTOR_FILE = "next_instrument.json"
 _NGRAM_FILE = "ngram.json"
+_FEATURES_FILE = "features.json"
 
 
 def candidate_grid(max_context: int = 6) -> list[NgramConfig]:
@@ -49,13 +51,55 @@ def candidate_grid(max_context: int = 6) -> list[NgramConfig]:
 TEMPERATURES = tuple(float(t) for t in np.geomspace(0.5, 2.0, 13))  # includes 1.0
 
 
-def _inner_fold(data, held_out: str, grid: list[NgramConfig]) -> tuple[np.ndarray, list]:
-    trials, n_instruments = data
+FEATURE_C = (1.0, 10.0)  # inverse L2 strengths of the feature regression tried on inner folds
+WEIGHTS = tuple(float(w) for w in np.linspace(0.0, 1.0, 11))  # n-gram share in the mixture
+
+
+def _inner_fold(data, held_out: str, config) -> tuple[np.ndarray, list, list]:
+    trials, n_instruments, rows = data
+    grid, feature_c = config
     train = [ids for (subject, _), ids in trials.items() if subject != held_out]
     test = [ids for (subject, _), ids in trials.items() if subject == held_out]
     model = NgramModel(n_instruments, max(c.context for c in grid)).fit(train)
     y = np.asarray([i for ids in test for i in ids], dtype=np.int64)
-    return y, list(model.proba_rows_many(test, grid))
+    features = []
+    if feature_c:  # the feature rows of every trial are computed once, outside the folds
+        mine = np.asarray([k[0] == held_out for k, ids in trials.items() for _ in ids])
+        X, every_y = rows
+        features = [FeatureModel(n_instruments, C).fit_features(X[~mine], every_y[~mine])
+                    .proba_features(X[mine]) for C in feature_c]
+    return y, list(model.proba_rows_many(test, grid)), features
+
+
+def _held_out(trials, n_instruments: int, grid: list[NgramConfig], feature_c: Sequence[float],
+              subjects: list[str]) -> tuple[np.ndarray, list[np.ndarray], list[np.ndarray]]:
+    """Inner leave-one-subject-out predictions of every n-gram and feature candidate."""
+    trials = dict(trials)
+    rows = None
+    if feature_c:
+        rows = (np.vstack([trial_features(ids, n_instruments) for ids in trials.values()]),
+                np.asarray([i for ids in trials.values() for i in ids], dtype=np.int64))
+    folds = run_folds(_inner_fold, (trials, n_instruments, rows), subjects,
+                      (grid, tuple(feature_c)))
+    y = np.concatenate([fold[0] for fold in folds])
+    ngrams = [np.vstack([fold[1][j] for fold in folds]) for j in range(len(grid))]
+    features = [np.vstack([fold[2][j] for fold in folds]) for j in range(len(feature_c))]
+    return y, ngrams, features
+
+
+def _best_ngram(y: np.ndarray, ngrams: list[np.ndarray], grid: list[NgramConfig]
+                ) -> tuple[NgramConfig, np.ndarray, dict]:
+    losses = [log_loss(p, y) for p in ngrams]
+    best = int(np.argmin(losses))  # first of equals: the shortest context
+    tempered = [log_loss(temper(ngrams[best], t), y) for t in TEMPERATURES]
+    temperature = TEMPERATURES[int(np.argmin(tempered))]
+    return replace(grid[best], temperature=temperature), temper(ngrams[best], temperature), {
+        "log_loss": {_label(c): loss for c, loss in zip(grid, losses)},
+        "temperature_log_loss": dict(zip(map(str, TEMPERATURES), tempered))}
+
+
+def _subjects(trials: Mapping[tuple[str, int], Sequence[int]]) -> list[str]:
+    return sorted({s for (s, _), ids in trials.items() if ids})
 
 
 def select_ngram(trials: Mapping[tuple[str, int], Sequence[int]], n_instruments: int,
@@ -65,21 +109,13 @@ def select_ngram(trials: Mapping[tuple[str, int], Sequence[int]], n_instruments:
     same held-out predictions. Fewer than two subjects with requests: the default
     :class:`NgramConfig`. Returns ``(config, {"rule", "log_loss": {candidate: nats}})``."""
     grid = list(grid or candidate_grid())
-    subjects = sorted({s for (s, _), ids in trials.items() if ids})
+    subjects = _subjects(trials)
     if len(subjects) < 2:
         return NgramConfig(), {"rule": "default (fewer than two training subjects)"}
-    folds = run_folds(_inner_fold, (dict(trials), n_instruments), subjects, grid)
-    y = np.concatenate([fold_y for fold_y, _ in folds])
-    losses = [log_loss(np.vstack([probas[j] for _, probas in folds]), y)
-              for j in range(len(grid))]
-    best = int(np.argmin(losses))  # first of equals: the shortest context
-    held_out = np.vstack([probas[best] for _, probas in folds])
-    tempered = [log_loss(temper(held_out, t), y) for t in TEMPERATURES]
-    temperature = TEMPERATURES[int(np.argmin(tempered))]
-    return replace(grid[best], temperature=temperature), {
-        "rule": f"leave-one-subject-out log loss over {len(subjects)} training subjects",
-        "log_loss": {_label(c): loss for c, loss in zip(grid, losses)},
-        "temperature_log_loss": dict(zip(map(str, TEMPERATURES), tempered))}
+    y, ngrams, _ = _held_out(trials, n_instruments, grid, (), subjects)
+    config, _, losses = _best_ngram(y, ngrams, grid)
+    return config, {"rule": f"leave-one-subject-out log loss over {len(subjects)} training "
+                            f"subjects", **losses}
 
 
 def _label(config: NgramConfig) -> str:
@@ -87,12 +123,77 @@ def _label(config: NgramConfig) -> str:
             + ("/run length" if config.run_length else ""))
 
 
+class RobotModel:
+    """The robot's model: ``weight`` x the n-gram (``ngram`` under ``config``) + (1 - ``weight``)
+    x the feature regression (``features``; absent when ``weight`` is 1)."""
+
+    def __init__(self, ngram: NgramModel, config: NgramConfig,
+                 features: FeatureModel | None = None, weight: float = 1.0):
+        if not 0.0 <= weight <= 1.0 or (features is None and weight != 1.0):
+            raise InputError(f"RobotModel weight must lie in [0, 1] (1 without a feature "
+                             f"model), got {weight!r}")
+        if features is not None and features.n_instruments != ngram.n_instruments:
+            raise InputError(f"the feature model knows {features.n_instruments} instruments, "
+                             f"the n-gram {ngram.n_instruments}")
+        self.ngram, self.config, self.features, self.weight = ngram, config, features, weight
+        self.n_instruments = ngram.n_instruments
+
+    def proba_rows(self, trials: Sequence[Sequence[int]]) -> np.ndarray:
+        """(n, V) predictions for every request of ``trials``, each from the ids before it."""
+        p = self.ngram.proba_rows(trials, self.config)
+        if self.features is None or self.weight == 1.0:
+            return p
+        return self.weight * p + (1.0 - self.weight) * self.features.proba_rows(trials)
+
+    def proba(self, history: Sequence[int], position: int | None = None) -> np.ndarray:
+        """(V,) P(next id | ``history``); ``position``: requests so far in the trial."""
+        p = self.ngram.proba(history, self.config)
+        if self.features is None or self.weight == 1.0:
+            return p
+        return self.weight * p + (1.0 - self.weight) * self.features.proba(history, position)
+
+    def chosen(self) -> dict:
+        """The choice as a plain dict: the n-gram config, the mixture weight, the feature C."""
+        return {**config_to_dict(self.config), "ngram_weight": self.weight,
+                "feature_C": None if self.features is None else self.features.C}
+
+
 def fit_robot(trials: Mapping[tuple[str, int], Sequence[int]], n_instruments: int,
-              grid: Sequence[NgramConfig] | None = None) -> tuple[NgramModel, NgramConfig, dict]:
-    """:func:`select_ngram`, then the chosen candidate's counts over every trial."""
-    config, selection = select_ngram(trials, n_instruments, grid)
-    model = NgramModel(n_instruments, config.context).fit(trials.values())
-    return model, config, selection
+              grid: Sequence[NgramConfig] | None = None,
+              feature_c: Sequence[float] = FEATURE_C) -> tuple[RobotModel, dict]:
+    """Choose and fit the robot's model on ``trials`` ((subject, trial) -> ids 1..V).
+
+    On inner leave-one-subject-out folds over the subjects of ``trials`` alone: the n-gram
+    candidate of least pooled log loss and its temperature (as :func:`select_ngram`), the
+    feature regression's ``C`` of least log loss, then the mixture weight (the n-gram's share,
+    ``WEIGHTS``; 1 keeps the n-gram alone) of least log loss; every part is refitted on all of
+    ``trials``. Fewer than two subjects: the default :class:`NgramConfig` alone. Returns the
+    model and ``{"rule", "log_loss", "temperature_log_loss", "feature_log_loss",
+    "weight_log_loss"}``.
+    """
+    grid = list(grid or candidate_grid())
+    subjects = _subjects(trials)
+    if len(subjects) < 2:
+        config = NgramConfig()
+        return (RobotModel(NgramModel(n_instruments, config.context).fit(trials.values()),
+                           config), {"rule": "default (fewer than two training subjects)"})
+    y, ngrams, features = _held_out(trials, n_instruments, grid, feature_c, subjects)
+    config, ngram_p, selection = _best_ngram(y, ngrams, grid)
+    selection = {"rule": f"leave-one-subject-out log loss over {len(subjects)} training "
+                         f"subjects", **selection}
+    ngram = NgramModel(n_instruments, config.context).fit(trials.values())
+    if not features:
+        return RobotModel(ngram, config), selection
+    feature_losses = [log_loss(p, y) for p in features]
+    best_c = int(np.argmin(feature_losses))
+    mixed = [log_loss(w * ngram_p + (1.0 - w) * features[best_c], y) for w in WEIGHTS]
+    weight = WEIGHTS[len(WEIGHTS) - 1 - int(np.argmin(mixed[::-1]))]  # ties: more n-gram
+    selection.update(feature_log_loss=dict(zip(map(str, feature_c), feature_losses)),
+                     weight_log_loss=dict(zip(map(str, WEIGHTS), mixed)))
+    if weight == 1.0:
+        return RobotModel(ngram, config), selection
+    model = FeatureModel(n_instruments, feature_c[best_c]).fit(trials.values())
+    return RobotModel(ngram, config, model, weight), selection
 
 
 class _HMMHistory:
@@ -117,39 +218,41 @@ class _HMMHistory:
 class NextInstrumentPredictor:
     """Which instrument the surgeon will ask for next, given those handed so far in the trial.
 
-    ``model`` is either an :class:`NgramModel` with its :class:`NgramConfig` (``config``; the
-    robot's calibrated model, ``method == "robot"``) or a fitted :class:`InstrumentHMM` whose ids
-    index ``instruments`` (id = index + 1; ``method == "hmm"``).
+    ``model`` is either the robot's calibrated model (``method == "robot"``): a
+    :class:`RobotModel`, or an :class:`NgramModel` with its :class:`NgramConfig` (``config``),
+    or a fitted :class:`InstrumentHMM` whose ids index ``instruments`` (id = index + 1;
+    ``method == "hmm"``).
     """
 
-    def __init__(self, model: NgramModel | InstrumentHMM, instruments: Sequence[str],
+    def __init__(self, model: RobotModel | NgramModel | InstrumentHMM, instruments: Sequence[str],
                  config: NgramConfig | None = None, selection: dict | None = None):
         self.instruments = list(instruments)
         instrument_ids(self.instruments)
-        self.model, self.config, self.selection = model, config, selection or {}
+        self.selection = selection or {}
         if isinstance(model, InstrumentHMM):
-            self.method = "hmm"
+            self.method, self.model, self.config = "hmm", model, None
             self._history = _HMMHistory(model, len(self.instruments))
-        elif isinstance(model, NgramModel):
+            return
+        if isinstance(model, NgramModel):
             if config is None:
                 raise InputError("an NgramModel needs its NgramConfig (config=...)")
-            if model.n_instruments != len(self.instruments):
-                raise InputError(f"the n-gram model knows {model.n_instruments} instruments, "
-                                 f"the list has {len(self.instruments)}")
-            self.method = "robot"
-            self._history = None
-        else:
-            raise InputError(f"model must be an NgramModel or an InstrumentHMM, got "
-                             f"{type(model).__name__}")
+            model = RobotModel(model, config)
+        elif not isinstance(model, RobotModel):
+            raise InputError(f"model must be a RobotModel, an NgramModel or an InstrumentHMM, "
+                             f"got {type(model).__name__}")
+        if model.n_instruments != len(self.instruments):
+            raise InputError(f"the robot model knows {model.n_instruments} instruments, "
+                             f"the list has {len(self.instruments)}")
+        self.method, self.model, self.config, self._history = "robot", model, model.config, None
 
     @classmethod
     def from_corpus(cls, corpus: Corpus, method: str = "robot", random_state: int | None = 0,
                     **hmm_params: Any) -> NextInstrumentPredictor:
         """Fit on every instrument request of ``corpus`` (pass the training subjects only).
 
-        ``method="robot"``: the n-gram chosen on leave-one-subject-out log loss over the
-        corpus's subjects (deterministic; ``random_state`` is unused). ``method="hmm"``: the
-        per-instrument HMMs, ``hmm_params`` overriding :class:`InstrumentHMM` defaults.
+        ``method="robot"``: :func:`fit_robot` over the corpus's subjects (deterministic;
+        ``random_state`` is unused). ``method="hmm"``: the per-instrument HMMs, ``hmm_params``
+        overriding :class:`InstrumentHMM` defaults.
         """
         if method not in PREDICTOR_METHODS:
             raise InputError(f"method must be one of {PREDICTOR_METHODS}, got {method!r}")
@@ -164,23 +267,52 @@ class NextInstrumentPredictor:
         if not any(trials.values()):
             raise InputError("no instrument requests: next-instrument prediction needs give "
                              "events that name an instrument")
-        model, config, selection = fit_robot(trials, len(corpus.instruments))
-        return cls(model, corpus.instruments, config, selection)
+        model, selection = fit_robot(trials, len(corpus.instruments))
+        return cls(model, corpus.instruments, selection=selection)
 
-    def probability_vector(self, handed_so_far: Sequence[str]) -> np.ndarray:
-        """(len(instruments),) probabilities in corpus order; sums to 1."""
+    def probability_vector(self, handed_so_far: Sequence[str], *, position: int | None = None,
+                           available: Sequence[bool] | None = None) -> np.ndarray:
+        """(len(instruments),) probabilities in corpus order; sums to 1.
+
+        ``handed_so_far``: the trial's requested instruments, oldest first (all of them, or
+        only the latest when ``position`` says how many requests the trial has had so far;
+        used by the robot's feature regression). ``available``: per instrument (corpus order)
+        whether the tray can still give it; an unavailable one gets probability 0 and the rest
+        is renormalised (all unavailable: an error).
+        """
         ids = history_ids(handed_so_far, self.instruments)
+        if position is not None and (isinstance(position, bool) or not isinstance(
+                position, (int, np.integer)) or position < len(ids)):
+            raise InputError(f"position must be an integer >= len(handed_so_far) "
+                             f"({len(ids)}), got {position!r}")
         if self._history is not None:
-            return self._history.vector(ids)
-        return self.model.proba(ids, self.config)
+            p = self._history.vector(ids)
+        else:
+            p = self.model.proba(ids, position)
+        if available is None:
+            return p
+        mask = np.asarray(available)
+        if mask.shape != p.shape or mask.dtype != bool:
+            raise InputError(f"available must be {p.size} booleans (one per instrument, "
+                             f"{self.instruments}), got {mask.tolist()}")
+        if not mask.any():
+            raise InputError("available: no instrument is available")
+        p = np.where(mask, p, 0.0)
+        total = p.sum()
+        # every available kind had probability 0 (an HMM never trained on it): uniform over them
+        return p / total if total > 0 else mask / mask.sum()
 
-    def probabilities(self, handed_so_far: Sequence[str]) -> dict[str, float]:
-        """Instrument name -> probability of being requested next."""
-        return dict(zip(self.instruments, self.probability_vector(handed_so_far).tolist()))
+    def probabilities(self, handed_so_far: Sequence[str], **kwargs: Any) -> dict[str, float]:
+        """Instrument name -> probability of being requested next (keywords as
+        :meth:`probability_vector`)."""
+        return dict(zip(self.instruments,
+                        self.probability_vector(handed_so_far, **kwargs).tolist()))
 
-    def most_likely(self, handed_so_far: Sequence[str]) -> str:
-        """The name of the most probable next instrument."""
-        return self.instruments[int(np.argmax(self.probability_vector(handed_so_far)))]
+    def most_likely(self, handed_so_far: Sequence[str], **kwargs: Any) -> str:
+        """The name of the most probable next instrument (keywords as
+        :meth:`probability_vector`)."""
+        return self.instruments[int(np.argmax(self.probability_vector(handed_so_far,
+                                                                        **kwargs)))]
 
     def save(self, directory: str | Path) -> Path:
         """Write the model and the instrument list to ``directory``."""
@@ -190,8 +322,11 @@ class NextInstrumentPredictor:
         if self.method == "hmm":
             self.model.save(directory)
         else:
-            (directory / _NGRAM_FILE).write_text(self.model.to_json())
+            (directory / _NGRAM_FILE).write_text(self.model.ngram.to_json())
+            if self.model.features is not None:
+                (directory / _FEATURES_FILE).write_text(self.model.features.to_json())
             meta["config"] = config_to_dict(self.config)
+            meta["ngram_weight"] = self.model.weight
             meta["selection"] = self.selection
         (directory / _PREDICTOR_FILE).write_text(json.dumps(meta, indent=1))
         return directory
@@ -205,8 +340,14 @@ class NextInstrumentPredictor:
         meta = json.loads(path.read_text())
         if meta.get("method", "hmm") == "hmm":
             return cls(InstrumentHMM.load(directory), meta["instruments"])
-        ngram = Path(directory) / _NGRAM_FILE
+        ngram, features = Path(directory) / _NGRAM_FILE, Path(directory) / _FEATURES_FILE
         if not ngram.is_file():
             raise InputError(f"{ngram}: missing; the saved robot predictor needs its counts")
-        return cls(NgramModel.from_json(ngram.read_text()), meta["instruments"],
-                   NgramConfig(**meta["config"]), meta.get("selection"))
+        weight = float(meta.get("ngram_weight", 1.0))
+        if weight < 1.0 and not features.is_file():
+            raise InputError(f"{features}: missing; the saved robot predictor mixes in its "
+                             f"feature regression")
+        model = RobotModel(NgramModel.from_json(ngram.read_text()), NgramConfig(**meta["config"]),
+                           FeatureModel.from_json(features.read_text()) if weight < 1.0 else None,
+                           weight)
+        return cls(model, meta["instruments"], selection=meta.get("selection"))

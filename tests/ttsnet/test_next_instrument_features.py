@@ -1,0 +1,139 @@
+"""The robot's feature regression (counts so far, position, run length, trial cache), its mixture
+with the n-gram chosen on inner folds, and the predictor's optional inputs (tray, position)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ttsnet.corpus import Corpus, Event
+from ttsnet.next_instrument import (
+    FeatureModel,
+    NextInstrumentPredictor,
+    NgramModel,
+    RobotModel,
+    fit_robot,
+    trial_features,
+)
+from ttsnet.next_instrument.features import COUNT_CAP, RECENT, n_features
+from ttsnet.next_instrument.ngram import RUN_CAP, NgramConfig
+
+TOOLS = ["scalpel", "forceps", "scissors", "needle"]
+
+
+def make_corpus(sequences, instruments=TOOLS) -> Corpus:
+    events = [Event(s, t, 30 * k, 30 * k + 10, "give", name)
+              for (s, t), names in sequences.items() for k, name in enumerate(names)]
+    return Corpus(20.0, [], list(instruments), events)
+
+
+def counted_trials(n_subjects=4, n_trials=5, seed=0):
+    """A grammar no short context tells apart: a run of 1s of random length, then 2, then as
+    many 3s as there were 1s; only the count of 1s so far says when the 3s stop (then 4)."""
+    rng = np.random.default_rng(seed)
+    out = {}
+    for s in range(n_subjects):
+        for t in range(n_trials):
+            k = int(rng.integers(1, 6))
+            out[(f"S{s}", t)] = [1] * k + [2] + [3] * k + [4]
+    return out
+
+
+def test_feature_rows_encode_recent_ids_counts_run_length_position_and_the_trial_cache():
+    V = 3
+    rows = trial_features([1, 2, 1, 1], V, final=True)
+    assert rows.shape == (5, n_features(V))
+    last = rows[-1]  # after 1, 2, 1, 1
+    recent = last[:RECENT * (V + 1)].reshape(RECENT, V + 1)
+    assert recent.argmax(axis=1).tolist() == [1, 1, 2]  # newest first: 1, 1, 2
+    o = RECENT * (V + 1)
+    counts = last[o:o + V * (COUNT_CAP + 1)].reshape(V, COUNT_CAP + 1).argmax(axis=1)
+    assert counts.tolist() == [3, 1, 0]
+    o += V * (COUNT_CAP + 1)
+    assert last[o:o + RUN_CAP + 1].argmax() == 2  # the last instrument twice in a row
+    o += RUN_CAP + 1
+    assert last[o] == pytest.approx(np.log1p(4))
+    # after 1 the trial went on with 2 once and with 1 once: cache (1/3, 1/3, 0)
+    assert last[o + 2:] == pytest.approx([1 / 3, 1 / 3, 0])
+    assert trial_features([1, 2], V, position=9, final=True)[-1, o] == pytest.approx(np.log1p(9))
+
+
+def test_the_first_row_of_a_trial_sees_only_the_start_of_the_trial():
+    row = trial_features([2, 3], 3)[0]
+    recent = row[:RECENT * 4].reshape(RECENT, 4)
+    assert recent.argmax(axis=1).tolist() == [0, 0, 0] and row.shape == (n_features(3),)
+
+
+def test_the_feature_regression_learns_what_only_the_counts_so_far_tell():
+    trials = counted_trials()
+    model = FeatureModel(4, C=10.0).fit(trials.values())
+    # three 1s, a 2, three 3s: the 3s are done, a short context cannot know it
+    assert model.proba([1, 1, 1, 2, 3, 3, 3]).argmax() == 3
+    assert model.proba([1, 1, 1, 1, 2, 3, 3, 3]).argmax() == 2
+    rows = model.proba_rows([[1, 2, 3, 4]])
+    assert rows.shape == (4, 4) and rows.sum(axis=1) == pytest.approx(np.ones(4))
+
+
+def test_the_mixture_weight_and_strength_are_chosen_on_inner_folds_and_beat_the_ngram_there():
+    trials = counted_trials(5, 6, seed=2)
+    robot, selection = fit_robot(trials, 4)
+    assert selection["rule"].startswith("leave-one-subject-out log loss over 5")
+    mixed = selection["weight_log_loss"]
+    assert float(min(mixed, key=mixed.get)) == robot.weight < 1.0
+    assert mixed[str(robot.weight)] < mixed["1.0"]  # the n-gram alone loses on the inner folds
+    assert robot.features is not None and str(robot.features.C) in selection["feature_log_loss"]
+
+
+def test_a_robot_that_keeps_the_ngram_alone_equals_the_ngram():
+    ngram = NgramModel(3, 3).fit([[1, 2, 3], [1, 3, 2]])
+    robot = RobotModel(ngram, NgramConfig())
+    assert robot.proba([1]) == pytest.approx(ngram.proba([1], NgramConfig()))
+    with pytest.raises(ValueError, match="weight"):
+        RobotModel(ngram, NgramConfig(), None, 0.5)
+
+
+def test_one_instrument_or_bad_settings_of_the_feature_model():
+    model = FeatureModel(3).fit([[2, 2, 2]])
+    assert model.proba([2]) == pytest.approx([0, 1, 0])
+    with pytest.raises(ValueError, match="C must be > 0"):
+        FeatureModel(3, C=0.0)
+    with pytest.raises(ValueError, match="ids must lie in 1..3"):
+        FeatureModel(3).fit([[1, 4]])
+
+
+@pytest.fixture(scope="module")
+def mixed_robot() -> NextInstrumentPredictor:
+    names = dict(enumerate(TOOLS, start=1))
+    return NextInstrumentPredictor.from_corpus(make_corpus(
+        {k: [names[i] for i in ids] for k, ids in counted_trials(5, 6, seed=2).items()}))
+
+
+def test_a_saved_mixed_robot_loads_with_the_same_probabilities(mixed_robot, tmp_path):
+    assert mixed_robot.model.weight < 1.0
+    loaded = NextInstrumentPredictor.load(mixed_robot.save(tmp_path / "robot"))
+    history = ["scalpel", "scalpel", "forceps", "scissors"]
+    assert loaded.probability_vector(history) == pytest.approx(
+        mixed_robot.probability_vector(history))
+
+
+def test_an_instrument_the_tray_has_run_out_of_gets_probability_zero(mixed_robot):
+    history = ["scalpel", "forceps"]
+    plain = mixed_robot.probability_vector(history)
+    tray = np.array([True, True, False, True])
+    p = mixed_robot.probability_vector(history, available=tray)
+    assert p[2] == 0 and p.sum() == pytest.approx(1.0)
+    assert p[tray] == pytest.approx(plain[tray] / plain[tray].sum())
+    with pytest.raises(ValueError, match="available must be 4 booleans"):
+        mixed_robot.probability_vector(history, available=[1, 0, 1, 1])
+    with pytest.raises(ValueError, match="no instrument is available"):
+        mixed_robot.probability_vector(history, available=np.zeros(4, dtype=bool))
+
+
+def test_the_trial_position_reaches_the_feature_regression_and_is_validated(mixed_robot):
+    history = ["forceps", "scissors"]
+    assert mixed_robot.probability_vector(history, position=2) == pytest.approx(
+        mixed_robot.probability_vector(history))
+    assert not np.allclose(mixed_robot.probability_vector(history, position=12),
+                           mixed_robot.probability_vector(history))
+    with pytest.raises(ValueError, match="position must be an integer >= len"):
+        mixed_robot.probability_vector(history, position=1)
