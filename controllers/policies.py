@@ -151,6 +151,31 @@ def _check_models(policy, instruments: Sequence[str], n_channels: int | None) ->
                          f"environment gives {n_channels}: another channel layout")
 
 
+class _History:
+    """Every instrument handed in this trial, in order, rebuilt from the observation.
+
+    ``obs["last_delivered"]`` shows only the last three, but ``obs["delivered"]`` counts every
+    delivery, and a step hands over at most one instrument: when the count grows, the newest of
+    the last three is the one just taken. The next-instrument model then sees the whole trial,
+    as it was trained to.
+    """
+
+    def __init__(self) -> None:
+        self.names: list[str] = []
+
+    def reset(self) -> None:
+        self.names = []
+
+    def update(self, obs: dict, instruments: Sequence[str]) -> list[str]:
+        count = int(np.sum(obs["delivered"]))
+        if count > len(self.names):
+            self.names.append(instruments[int(np.asarray(obs["last_delivered"])[-1]) - 1])
+        if count != len(self.names):
+            raise InputError(f"observations skipped a delivery: {count} delivered, "
+                             f"{len(self.names)} seen one step at a time")
+        return self.names
+
+
 class _Cues:
     """Feeds the turn-taking model (``observe``/``probability``, :class:`controllers.turn.LazyTurn`)
     and tells whether its p(give) can be trusted (the sensors are not all silent)."""
@@ -247,6 +272,7 @@ class ProactivePolicy:
         self.turn, self.what, self.config, self.name = turn, what, config, name
         self._cues = None if turn is None else _Cues(turn, _frames(config.sensor_timeout_s, config.rate_hz))
         self._asker = Asker(ask)
+        self._history = _History()
         self.p_give = 0.0
 
     def reset(self, instruments: Sequence[str], n_channels: int | None = None) -> None:
@@ -257,6 +283,7 @@ class ProactivePolicy:
         if self._cues is not None:
             self._cues.reset()
         self._asker.reset()
+        self._history.reset()
         self.false_starts = 0
         self.p_give = 0.0
         self.predicted = ""
@@ -277,8 +304,7 @@ class ProactivePolicy:
     def _guess(self, obs: dict) -> tuple[int, float]:
         """Most likely next kind id (1-based) on the tray and not refused, and its probability
         among those (renormalised)."""
-        history = [self.instruments[k - 1] for k in np.asarray(obs["last_delivered"]).tolist() if k > 0]
-        p = np.asarray(self.what.probability_vector(history), dtype=float)
+        p = np.asarray(self.what.probability_vector(self._history.names), dtype=float)
         allowed = np.asarray(obs["tray"]) > 0
         allowed[[k - 1 for k in self._excluded]] = False
         if not allowed.any():
@@ -290,6 +316,7 @@ class ProactivePolicy:
 
     def act(self, obs: dict, info: dict) -> int:
         c, k = self.config, len(self.instruments)
+        self._history.update(obs, self.instruments)
         delivered = int(np.sum(obs["delivered"]))
         if delivered > self._delivered:  # a request was served: start afresh for the next one
             self._delivered = delivered
@@ -371,6 +398,7 @@ class ProactiveV0Policy:
         self._cues = _Cues(turn, _frames(config.sensor_timeout_s, config.rate_hz))
         self._asker = Asker(ask)
         self._cancel_frames = _frames(config.cancel_after_s, config.rate_hz)
+        self._history = _History()
         self.p_give = 0.0
 
     def reset(self, instruments: Sequence[str], n_channels: int | None = None) -> None:
@@ -378,6 +406,7 @@ class ProactiveV0Policy:
         _check_models(self, instruments, n_channels)
         self._cues.reset()
         self._asker.reset()
+        self._history.reset()
         self._delivered = 0
         self._target, self._committed_at, self._prepared = 0, None, False
         self._above = {"fetch": 0, "prepare": 0}
@@ -387,8 +416,7 @@ class ProactiveV0Policy:
         self.degraded = False
 
     def _guess(self, obs: dict) -> int:
-        history = [self.instruments[k - 1] for k in np.asarray(obs["last_delivered"]).tolist() if k > 0]
-        p = self.what.probability_vector(history)
+        p = self.what.probability_vector(self._history.names)
         p = np.where(np.asarray(obs["tray"]) > 0, p, -1.0)  # never a kind the tray has run out of
         kind = int(np.argmax(p))
         self.predicted = self.instruments[kind]
@@ -396,6 +424,7 @@ class ProactiveV0Policy:
 
     def act(self, obs: dict, info: dict) -> int:
         c, k = self.config, len(self.instruments)
+        self._history.update(obs, self.instruments)
         delivered = int(np.sum(obs["delivered"]))
         if delivered > self._delivered:
             self._delivered = delivered

@@ -24,7 +24,9 @@ efficiency`` are front ends over them.
 
 from __future__ import annotations
 
+import functools
 import hashlib
+import importlib
 import json
 import time
 from dataclasses import asdict, dataclass, field
@@ -60,8 +62,9 @@ ANCHORS = {
     "Gestonurse (gesture-driven robotic nurse): slower than a human nurse by": 0.83,
 }
 _WAITING = tuple(PHASE_NAMES[p] for p in WAITING_PHASES)
-# Bumped when the cached models' meaning changes without their settings changing.
-_CACHE_VERSION = 1
+# The packages whose code the cached fold models depend on: their source is part of the key, so
+# a cache trained by other code is never read back.
+_MODEL_PACKAGES = ("ttsnet", "controllers")
 
 
 @dataclass(frozen=True)
@@ -121,6 +124,18 @@ def fingerprint(corpus: Corpus) -> str:
     return h.hexdigest()[:16]
 
 
+@functools.lru_cache(maxsize=1)
+def code_fingerprint() -> str:
+    """A digest of the source of :data:`_MODEL_PACKAGES`, for cache keys."""
+    h = hashlib.sha256()
+    for package in _MODEL_PACKAGES:
+        root = Path(importlib.import_module(package).__file__).parent
+        for path in sorted(root.rglob("*.py")):
+            h.update(str(path.relative_to(root)).encode())
+            h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
 def _fit_models(corpus: Corpus, held_out: str, config: EfficiencyConfig):
     others = [s for s in corpus.subjects if s != held_out]
     turn = StreamingPredictor.fit(corpus, others, config.streaming, n_presentations=config.n_presentations,
@@ -138,7 +153,7 @@ def fold_models(corpus: Corpus, held_out: str, config: EfficiencyConfig):
         return _fit_models(corpus, held_out, config)
     import joblib
 
-    settings = [_CACHE_VERSION, fingerprint(corpus), held_out, config.n_presentations, config.n_features,
+    settings = [code_fingerprint(), fingerprint(corpus), held_out, config.n_presentations, config.n_features,
                 config.classifier, config.head, asdict(config.streaming), config.wrong_budget_now,
                 config.wrong_budget_when, config.seed]
     key = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:16]
@@ -165,7 +180,7 @@ def tune_thresholds(corpus: Corpus, held_out: str, config: EfficiencyConfig) -> 
 
     Inner leave-one-subject-out over the subjects other than ``held_out``: the next-instrument
     model is fitted without the inner subject and scores every request of its trials (top-1 and
-    its probability, from the last three instruments handed, as the policy sees them). Each
+    its probability, from every instrument handed so far in the trial, as the policy sees them). Each
     threshold is the lowest at which presenting every top-1 guess at least that likely would have
     been wrong on at most ``wrong_budget_now`` (``wrong_budget_when``) of all requests.
     """
@@ -179,7 +194,7 @@ def tune_thresholds(corpus: Corpus, held_out: str, config: EfficiencyConfig) -> 
             if subject != inner:
                 continue
             for n, name in enumerate(names):
-                p = np.asarray(model.probability_vector(names[max(0, n - 3):n]), dtype=float)
+                p = np.asarray(model.probability_vector(names[:n]), dtype=float)
                 top_p.append(float(p.max()))
                 hit.append(instruments[int(np.argmax(p))] == name)
     top_p, hit = np.array(top_p), np.array(hit, dtype=bool)

@@ -228,3 +228,18 @@ def test_reactive_and_oracle_serve_real_requests_and_the_oracle_waits_less():
     for m in (r, o):
         assert m["robot_contacts"] == 0
         assert 0.0 < m["max_tool_speed_near_hand_m_s"] <= 0.25
+
+
+def test_the_policy_history_holds_the_whole_trial_also_for_repeated_instruments():
+    from controllers.policies import _History
+
+    kinds = ["scalpel", "hemostat", "needle"]
+    history = _History()
+    observed = [(0, [0, 0, 0]), (1, [0, 0, 1]), (1, [0, 0, 1]), (2, [0, 1, 2]), (3, [1, 2, 2]),
+                (4, [2, 2, 2]), (5, [2, 2, 3])]
+    for count, last in observed:
+        names = history.update({"delivered": np.array([count, 0, 0]), "last_delivered": np.array(last)},
+                               kinds)
+    assert names == ["scalpel", "hemostat", "hemostat", "hemostat", "needle"]
+    with pytest.raises(ValueError, match="skipped a delivery"):
+        history.update({"delivered": np.array([7, 0, 0]), "last_delivered": np.array([3, 3, 3])}, kinds)
