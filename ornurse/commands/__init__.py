@@ -26,6 +26,14 @@ def comma_floats(text: str) -> tuple[float, ...]:
         raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
 
 
+def comma_ints(text: str) -> tuple[int, ...]:
+    """``"6,12"`` -> ``(6, 12)`` (an argparse type)."""
+    try:
+        return tuple(int(t) for t in comma_names(text))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated integers, got {text!r}") from None
+
+
 def writable_dir(text: str) -> Path:
     """A directory, created if missing, in which a file can really be written (an argparse type).
 

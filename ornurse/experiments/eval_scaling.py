@@ -22,7 +22,7 @@ from ornurse.experiments.corpora import machine
 
 @dataclass(frozen=True)
 class EvalScalingConfig:
-    subjects: tuple[float, ...] = field(default=(6.0, 12.0, 24.0, 48.0),
+    subjects: tuple[int, ...] = field(default=(6, 12, 24, 48),
                                         metadata={"help": "corpus sizes, in subjects"})
     methods: tuple[str, ...] = field(default=("ttsnet",), metadata={"help": "methods"})
     full: bool = field(default=False, metadata={"help": "the full protocol's settings (default: quick)"})

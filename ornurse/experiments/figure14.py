@@ -17,13 +17,16 @@ from ttsnet.report import PAPER_TTSNET, f1_table, plot_f1_curves
 
 # The paper shows the baselines only as curves in Fig. 14, without numbers, so only TTSNet's
 # values (ttsnet.report.PAPER_TTSNET) are quoted.
-LABELS = {"ttsnet": "TTSNet", "hmm": "HMM", "ishii": "Ishii et al. (SVM)", "snn-png": "SNN-PNG"}
+LABELS = {"ttsnet": "TTSNet", "no-snn": "same pipeline, no network (input level histogram)",
+          "rf-stats": "random forest on per-channel statistics", "hmm": "HMM",
+          "ishii": "Ishii et al. (SVM)", "snn-png": "SNN-PNG"}
 
 
 @dataclass(frozen=True)
 class Figure14Config:
     corpus: Path | None = field(default=None, metadata={"help": "corpus directory (default: the synthetic default corpus)"})
-    methods: tuple[str, ...] = field(default=("ttsnet", "hmm", "ishii", "snn-png"), metadata={"help": "methods"})
+    methods: tuple[str, ...] = field(default=("ttsnet", "no-snn", "rf-stats", "ishii", "hmm", "snn-png"),
+                                     metadata={"help": "methods"})
     quick: bool = field(default=False, metadata={"help": "the evaluation's quick protocol (3 folds)"})
     jobs: int = field(default=1, metadata={"help": "folds run in parallel"})
     seed: int = field(default=0, metadata={"help": "random seed"})

@@ -4,7 +4,10 @@ bin sweep and the two partial-observation modes.
 Without a corpus directory the synthetic default corpus (12 subjects x 5 trials, seed 0) is
 used. Every experiment is leave-one-subject-out; within a fold the SNN group is trained once and
 all heads (classifiers, feature subsets, bin counts, modes) are fitted on its responses to the
-training events. Writes ``<experiment>.{json,md,png}`` for each experiment run.
+training events. These experiments read the paper's protocol as this project first did
+(``ttsnet.model.PAPER_PARAMS``: full-event heads, centred filters, the RS-FS pair unless Fig. 13
+varies it), so they reproduce the tables in docs/RESULTS.md; ``ornurse eval`` and Figure 14 use
+the early-prediction defaults. Writes ``<experiment>.{json,md,png}`` for each experiment run.
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ from sklearn.preprocessing import StandardScaler
 
 from ttsnet.classifiers import CLASSIFIERS, best_params, fit_classifier
 from ttsnet.evaluate import DEFAULT_TAUS, fold_data, summarise
-from ttsnet.model import TTSNetClassifier, descriptors_of
+from ttsnet.model import PAPER_PARAMS, TTSNetClassifier, descriptors_of
 from ornurse.experiments.corpora import experiment_corpus, machine
 from ttsnet.errors import ConfigError
 from ttsnet.report import f1_table, plot_f1_curves
@@ -42,8 +45,8 @@ def head_f1(train_x, train_y, tests, test_y, classifier, seed):
 
 def run_fold(corpus, held_out, args: "FiguresConfig", kernels=("RS", "FS"), which=EXPERIMENTS):
     data = fold_data(corpus, held_out)
-    model = TTSNetClassifier(n_presentations=args.presentations, n_features=args.features,
-                             kernels=kernels, random_state=args.seed)
+    model = TTSNetClassifier(**{**PAPER_PARAMS, "kernels": kernels}, n_presentations=args.presentations,
+                             n_features=args.features, random_state=args.seed)
     model.fit(data.train_events, data.train_labels)
     taus = [f"{t:.1f}" for t in DEFAULT_TAUS]
     train_resp = model.responses(data.train_events, 1.0, "continue")

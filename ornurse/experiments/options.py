@@ -4,7 +4,7 @@ An experiment's ``Config`` dataclass is its command line: every field becomes ``
 (its default, type and the ``help`` in the field's metadata), :func:`config_from_args` builds the
 config back, and :func:`command_line` writes the command that reproduces a config (defaults left
 out) for the results files. Field types: ``bool`` (a flag), ``int``, ``float``, ``str``,
-``Path | None``, ``tuple[str, ...]`` / ``tuple[float, ...]`` (comma-separated).
+``Path | None``, ``tuple[str | int | float, ...]`` (comma-separated).
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import dataclasses
 import typing
 from pathlib import Path
 
-from ornurse.commands import comma_floats, comma_names
+from ornurse.commands import comma_floats, comma_ints, comma_names
 
 
 def _kind(cls, field: dataclasses.Field) -> str:
@@ -28,7 +28,7 @@ def _kind(cls, field: dataclasses.Field) -> str:
         return "path"
     if typing.get_origin(hint) is tuple or (args and typing.get_origin(args[0]) is tuple):
         inner = typing.get_args(hint if typing.get_origin(hint) is tuple else args[0])[0]
-        return "floats" if inner is float else "names"
+        return {float: "floats", int: "ints"}.get(inner, "names")
     if args and args[0] in (int, float, str):
         return args[0].__name__
     raise TypeError(f"{cls.__name__}.{field.name}: no command-line form for {hint}")
@@ -41,7 +41,7 @@ def _default(field: dataclasses.Field):
 
 
 _PARSE = {"int": int, "float": float, "str": str, "path": Path, "floats": comma_floats,
-          "names": comma_names}
+          "ints": comma_ints, "names": comma_names}
 
 
 def add_config_arguments(parser: argparse.ArgumentParser, cls) -> None:
