@@ -29,6 +29,7 @@ SECTIONS = (
     ("TTSNet: NHNF bins", "bins"),
     ("TTSNet: partial-observation modes", "modes"),
     ("TTSNet against the baselines (paper Fig. 14)", "figure14"),
+    ("Turn-taking evaluation time against corpus size", "eval_scaling"),
     ("Next-instrument prediction (paper Table 3)", "table3"),
     ("Next-instrument prediction without over-sampling; the robot's calibrated model",
      "next_instrument"),
@@ -41,10 +42,16 @@ PREAMBLE = """# Results
 
 Every table below was written by the benchmark script named above it and copied here by
 `python benchmarks/make_results.py`. **Our numbers come from the synthetic corpus**
-(`ttsnet corpus make`, 12 subjects x 5 trials, seed 0), not from the paper's recordings, which
+(`ornurse corpus make`, 12 subjects x 5 trials, seed 0), not from the paper's recordings, which
 are not public; the paper's own numbers are printed beside ours as anchors (TTSNet F1 0.683 /
 0.852 / 0.894 at tau 0.1 / 0.5 / 1.0; next-instrument HMM weighted F1 0.932). Speeds were
 measured on the project's 2-core machine.
+
+Figures 12, 13, 15, 16 and the bins and modes sweeps read the paper's protocol as this project
+first did (full-event heads, centred filters: `ttsnet.model.PAPER_PARAMS`); they were produced by
+`benchmarks/ttsnet_experiments.py`, which is now `python benchmarks/figures.py` (the same
+experiments, same reading) and were not rerun after the move. Figure 14 and `ornurse eval` use the
+early-prediction defaults (causal filters, prefix-trained heads, inner-fold thresholds).
 """
 
 

@@ -1,7 +1,8 @@
 """The ``ornurse`` command line (``ttsnet`` is the same program under its earlier name).
 
 Subcommands live under :mod:`ornurse.commands`, one module each. A user error (any
-:class:`~ttsnet.errors.OrnurseError`: a bad corpus file, a bad option) prints one line and exits
+:class:`~ttsnet.errors.OrnurseError`: a bad corpus file, a bad option, or scikit-learn's
+``InvalidParameterError`` for an estimator parameter out of its range) prints one line and exits
 with 2; anything else is a bug and keeps its traceback.
 """
 
@@ -40,9 +41,11 @@ def main(argv: list[str] | None = None) -> int:
     if getattr(args, "func", None) is None:
         parser.print_help()
         return 0
+    from sklearn.utils._param_validation import InvalidParameterError
+
     try:
         return int(args.func(args) or 0)
-    except OrnurseError as exc:  # user errors: one clear line, no traceback
+    except (OrnurseError, InvalidParameterError) as exc:  # user errors: one line, no traceback
         print(f"{prog} {args.command}: error: {exc}", file=sys.stderr)
         return 2
 

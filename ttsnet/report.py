@@ -7,7 +7,7 @@ A *curve* is a mapping with ``"f1"`` (tau key with one decimal -> F1 of the give
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Mapping
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -41,6 +41,25 @@ def f1_table(curves: Mapping[str, Mapping], labels: Mapping[str, str] | None = N
     if paper:
         lines.append("| paper TTSNet (real data) | "
                      + " | ".join(f"{paper[k]:.3f}" if k in paper else "" for k in keys) + " | |")
+    return "\n".join(lines)
+
+
+def ranking_table(methods: Mapping[str, Mapping], labels: Mapping[str, str] | None = None,
+                  taus: Sequence[str] | None = None) -> str:
+    """Mean ROC AUC of the give score and the fraction predicted give per tau (all taus of the
+    curves unless ``taus`` names some), one row per method, so a constant label shows (ROC 0.5,
+    give rate 0 or 1); "-" where a method has no score."""
+    labels = labels or {}
+    keys = list(taus) if taus is not None else list(next(iter(methods.values()))["f1"])
+    lines = ["| method | " + " | ".join(f"ROC@{k} | give@{k}" for k in keys) + " |",
+             "|---|" + "---|" * (2 * len(keys))]
+    for name, m in methods.items():
+        cells = []
+        for k in keys:
+            roc = m.get("roc_auc", {}).get(k)
+            cells.append("-" if roc is None else f"{roc:.3f}")
+            cells.append(f"{m['give_rate'][k]:.2f}" if "give_rate" in m else "-")
+        lines.append(f"| {labels.get(name, name)} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 

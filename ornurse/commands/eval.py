@@ -53,22 +53,6 @@ def run(args) -> int:
 
 def format_table(results: dict) -> str:
     """Markdown tables: mean F1 per tau and AUC, and mean ROC AUC / give rate, per method."""
-    from ttsnet.report import f1_table
+    from ttsnet.report import f1_table, ranking_table
 
-    return f1_table(results["methods"], paper=None) + "\n\n" + rate_table(results["methods"])
-
-
-def rate_table(methods: dict) -> str:
-    """Mean ROC AUC and give rate per tau, one row per method ("-" where a method has no score)."""
-    first = next(iter(methods.values()))
-    keys = list(first["f1"])
-    lines = ["| method | " + " | ".join(f"ROC@{k} | give@{k}" for k in keys) + " |",
-             "|---|" + "---|" * (2 * len(keys))]
-    for name, m in methods.items():
-        cells = []
-        for k in keys:
-            roc = m.get("roc_auc", {}).get(k)
-            cells.append("-" if roc is None else f"{roc:.3f}")
-            cells.append(f"{m['give_rate'][k]:.2f}" if "give_rate" in m else "-")
-        lines.append(f"| {name} | " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+    return f1_table(results["methods"], paper=None) + "\n\n" + ranking_table(results["methods"])

@@ -50,7 +50,7 @@ from or_env.env import EnvConfig, ScrubNurseEnv
 from or_env.surgeon import SurgeonConfig, SyntheticSurgeon
 from ttsnet.corpus import Corpus
 from ttsnet.errors import ConfigError
-from ttsnet.loso import run_folds
+from ttsnet.loso import run_folds, split_subjects
 from ttsnet.next_instrument import NextInstrumentPredictor
 from ttsnet.streaming import StreamingConfig, StreamingPredictor
 
@@ -184,19 +184,10 @@ def tune_thresholds(corpus: Corpus, held_out: str, config: EfficiencyConfig) -> 
     threshold is the lowest at which presenting every top-1 guess at least that likely would have
     been wrong on at most ``wrong_budget_now`` (``wrong_budget_when``) of all requests.
     """
-    train = [s for s in corpus.subjects if s != held_out]
-    instruments = list(corpus.instruments)
-    top_p, hit = [], []
-    for inner in train:
-        model = NextInstrumentPredictor.from_corpus(subset(corpus, [s for s in train if s != inner]),
-                                                    random_state=config.seed)
-        for (subject, _), names in sorted(corpus.instrument_sequences().items()):
-            if subject != inner:
-                continue
-            for n, name in enumerate(names):
-                p = np.asarray(model.probability_vector(names[:n]), dtype=float)
-                top_p.append(float(p.max()))
-                hit.append(instruments[int(np.argmax(p))] == name)
+    train, _ = split_subjects(corpus.subjects, held_out)
+    inner = run_folds(_inner_guesses, subset(corpus, train), train, config.seed)
+    top_p = [p for fold_p, _ in inner for p in fold_p]
+    hit = [h for _, fold_hit in inner for h in fold_hit]
     top_p, hit = np.array(top_p), np.array(hit, dtype=bool)
     now = lowest_threshold(top_p, hit, config.wrong_budget_now)
     when = lowest_threshold(top_p, hit, config.wrong_budget_when)
@@ -204,6 +195,22 @@ def tune_thresholds(corpus: Corpus, held_out: str, config: EfficiencyConfig) -> 
             "inner_top1": float(hit.mean()) if hit.size else 0.0,
             "inner_coverage_now": float(np.mean(top_p >= now)) if top_p.size else 0.0,
             "inner_coverage_when": float(np.mean(top_p >= min(when, now))) if top_p.size else 0.0}
+
+
+def _inner_guesses(corpus: Corpus, inner: str, seed: int) -> tuple[list[float], list[bool]]:
+    """The next-instrument model fitted without ``inner``: for each of its requests, the top-1
+    guess's probability and whether it was right."""
+    others, _ = split_subjects(corpus.subjects, inner)
+    model = NextInstrumentPredictor.from_corpus(subset(corpus, others), random_state=seed)
+    instruments, top_p, hit = list(corpus.instruments), [], []
+    for (subject, _), names in sorted(corpus.instrument_sequences().items()):
+        if subject != inner:
+            continue
+        for n, name in enumerate(names):
+            p = np.asarray(model.probability_vector(names[:n]), dtype=float)
+            top_p.append(float(p.max()))
+            hit.append(instruments[int(np.argmax(p))] == name)
+    return top_p, hit
 
 
 def lowest_threshold(top_p: np.ndarray, hit: np.ndarray, budget: float) -> float:

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ornurse.experiments.corpora import experiment_corpus, machine
-from ttsnet.report import PAPER_TTSNET, f1_table, plot_f1_curves
+from ttsnet.report import PAPER_TTSNET, f1_table, plot_f1_curves, ranking_table
 
 # The paper shows the baselines only as curves in Fig. 14, without numbers, so only TTSNet's
 # values (ttsnet.report.PAPER_TTSNET) are quoted.
@@ -56,6 +56,8 @@ def markdown(results: dict) -> str:
              f"{results['runtime_s']:.0f} s for all methods together ({m['cores']} cores, load "
              f"average {m['load_15min']:.1f} over the last 15 minutes of the run).", "",
              f1_table(methods, LABELS), "",
+             "ROC AUC and fraction predicted give (mean over folds; a method that predicts one "
+             "class shows ROC AUC 0.5 and a give rate of 0 or 1):", "", ranking_table(methods, LABELS, taus=("0.1", "0.5", "1.0")), "",
              "Our numbers come from the synthetic corpus, not the paper's recordings; the paper "
              "reports its baselines only as curves (Fig. 14), so only TTSNet's values are quoted."]
     return "\n".join(lines) + "\n"

@@ -25,6 +25,7 @@ from ttsnet.classifiers import CLASSIFIERS, best_params, fit_classifier
 from ttsnet.evaluate import DEFAULT_TAUS, fold_data, summarise
 from ttsnet.model import PAPER_PARAMS, TTSNetClassifier, descriptors_of
 from ornurse.experiments.corpora import experiment_corpus, machine
+from ttsnet.loso import run_folds
 from ttsnet.errors import ConfigError
 from ttsnet.report import f1_table, plot_f1_curves
 
@@ -43,7 +44,7 @@ def head_f1(train_x, train_y, tests, test_y, classifier, seed):
             for key, x in tests.items()}
 
 
-def run_fold(corpus, held_out, args: "FiguresConfig", kernels=("RS", "FS"), which=EXPERIMENTS):
+def run_fold(corpus, held_out, args: "FiguresConfig", kernels=PAPER_PARAMS["kernels"], which=EXPERIMENTS):
     data = fold_data(corpus, held_out)
     model = TTSNetClassifier(**{**PAPER_PARAMS, "kernels": kernels}, n_presentations=args.presentations,
                              n_features=args.features, random_state=args.seed)
@@ -116,6 +117,7 @@ class FiguresConfig:
     presentations: int = field(default=3600, metadata={"help": "STDP presentations per network"})
     features: int = field(default=10, metadata={"help": "networks (selected features)"})
     seed: int = field(default=0, metadata={"help": "random seed"})
+    jobs: int = field(default=1, metadata={"help": "folds run in parallel"})
 
     def __post_init__(self):
         if unknown := set(self.only) - set(EXPERIMENTS):
@@ -145,6 +147,21 @@ def raster(model, data, corpus) -> dict:
             "labels": ["keep"] * len(keep) + ["give"] * len(give), "spikes": trains}
 
 
+@dataclass(frozen=True)
+class _FoldJob:
+    """What one fold computes: the experiments, the kernel pair, and whether it draws Fig. 16."""
+
+    args: FiguresConfig
+    which: tuple[str, ...]
+    kernels: tuple[str, str]
+    raster_subject: str | None
+
+
+def _fold(corpus, held_out: str, job: _FoldJob) -> tuple[dict, dict | None]:
+    scores, model, data = run_fold(corpus, held_out, job.args, kernels=job.kernels, which=job.which)
+    return scores, (raster(model, data, corpus) if held_out == job.raster_subject else None)
+
+
 def run_figures(config: FiguresConfig = FiguresConfig()) -> dict:
     corpus, note = experiment_corpus(config.corpus, config.seed)
     args = FiguresConfig(**{**config.__dict__, "presentations": config.n_presentations})
@@ -152,25 +169,25 @@ def run_figures(config: FiguresConfig = FiguresConfig()) -> dict:
     which = config.only
     start = time.perf_counter()
     main_which = tuple(w for w in which if w not in ("fig13", "fig16"))
-    per_fold, last = [], None
+    per_fold, fig16 = [], None
     if main_which or "fig16" in which:
-        for s in subjects:
-            scores, model, data = run_fold(corpus, s, args, which=main_which)
-            per_fold.append(scores)
-            last = (model, data)
-            print(f"fold {s} done ({time.perf_counter() - start:.0f} s)", flush=True)
+        job = _FoldJob(args, main_which, PAPER_PARAMS["kernels"], subjects[-1] if "fig16" in which else None)
+        outputs = run_folds(_fold, corpus, subjects, job, n_jobs=config.jobs, progress=True)
+        per_fold = [scores for scores, _ in outputs]
+        fig16 = outputs[-1][1]
     meta = {"folds": len(subjects), "presentations": args.presentations, "seed": config.seed,
             "corpus": note, "runtime_s": time.perf_counter() - start, "machine": machine()}
     results = {"meta": meta, "curves": {name: summarise_curves([f[name] for f in per_fold], subjects)
                                         for name in main_which}}
-    if "fig16" in which and last is not None:
-        results["fig16"] = raster(*last, corpus)
+    if fig16 is not None:
+        results["fig16"] = fig16
     if "fig13" in which:
         start13 = time.perf_counter()
         curves = {}
         for pair in KERNEL_PAIRS:
-            folds13 = [run_fold(corpus, s, args, kernels=pair, which=("fig13",))[0]["fig13"] for s in subjects]
-            curves.update(summarise_curves(folds13, subjects))
+            outputs = run_folds(_fold, corpus, subjects, _FoldJob(args, ("fig13",), pair, None),
+                                n_jobs=config.jobs)
+            curves.update(summarise_curves([scores["fig13"] for scores, _ in outputs], subjects))
             print(f"kernels {pair} done ({time.perf_counter() - start13:.0f} s)", flush=True)
         results["curves"]["fig13"] = curves
         results["meta"]["fig13_runtime_s"] = time.perf_counter() - start13

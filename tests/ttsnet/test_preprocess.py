@@ -6,7 +6,7 @@ from hypothesis import given, settings, strategies as st
 from sklearn.base import clone
 from sklearn.pipeline import Pipeline
 
-from ttsnet.preprocess import (CausalPreprocessor, DropoutFiller, EWMASmoother, ZNormalizer,
+from ttsnet.preprocess import (CausalPreprocessor, DropoutFiller, ZNormalizer,
                                ewma, fill_last, make_preprocessor, running_zscore)
 
 
