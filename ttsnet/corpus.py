@@ -444,6 +444,19 @@ def _read_signals(path: Path, channels: list[str]) -> dict[tuple[str, int], Reco
     return recordings
 
 
+def requests_corpus(sequences: dict[tuple[str, int], list[str]], instruments: list[str],
+                    rate_hz: float = 20.0) -> Corpus:
+    """An events-only corpus from request sequences: the inverse of
+    :meth:`Corpus.instrument_sequences`, for request logs without sensor data.
+
+    Request k of a trial becomes a give event on frames [30 k, 30 k + 10); there are no channels
+    and no recordings (enough for next-instrument prediction).
+    """
+    events = [Event(subject, trial, 30 * k, 30 * k + 10, "give", name)
+              for (subject, trial), names in sequences.items() for k, name in enumerate(names)]
+    return Corpus(rate_hz, [], list(instruments), events)
+
+
 def load_corpus(path: str | Path, *, signals: bool = True) -> Corpus:
     """Read and validate a corpus directory.
 

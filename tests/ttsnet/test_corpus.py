@@ -442,3 +442,12 @@ def test_cli_check_reports_a_bad_file_as_one_error_line(tmp_path, capsys):
     assert main(["corpus", "check", str(d)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "events.csv: line 2: field 'label'" in err[0]
+
+
+def test_requests_corpus_is_the_inverse_of_instrument_sequences():
+    from ttsnet.corpus import requests_corpus
+
+    sequences = {("A", 1): ["scalpel", "forceps", "scalpel"], ("B", 2): ["needle"]}
+    corpus = requests_corpus(sequences, ["scalpel", "forceps", "needle"])
+    assert corpus.instrument_sequences() == sequences
+    assert corpus.channels == [] and corpus.recordings == {} and corpus.subjects == ["A", "B"]

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ttsnet.corpus import Corpus, Event
+from ttsnet.corpus import Corpus, requests_corpus
 from ttsnet.next_instrument import (
     FeatureModel,
     NextInstrumentPredictor,
@@ -22,9 +22,7 @@ TOOLS = ["scalpel", "forceps", "scissors", "needle"]
 
 
 def make_corpus(sequences, instruments=TOOLS) -> Corpus:
-    events = [Event(s, t, 30 * k, 30 * k + 10, "give", name)
-              for (s, t), names in sequences.items() for k, name in enumerate(names)]
-    return Corpus(20.0, [], list(instruments), events)
+    return requests_corpus(sequences, instruments)
 
 
 def counted_trials(n_subjects=4, n_trials=5, seed=0):

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ttsnet.corpus import Corpus, Event
+from ttsnet.corpus import Corpus, Event, requests_corpus
 from ttsnet.next_instrument import (
     COUNTS,
     NextInstrumentPredictor,
@@ -32,9 +32,7 @@ TOOLS = ["scalpel", "forceps", "scissors", "needle"]
 
 
 def make_corpus(sequences, instruments=TOOLS) -> Corpus:
-    events = [Event(s, t, 30 * k, 30 * k + 10, "give", name)
-              for (s, t), names in sequences.items() for k, name in enumerate(names)]
-    return Corpus(20.0, [], list(instruments), events)
+    return requests_corpus(sequences, instruments)
 
 
 # ------------------------------------------------------------------------------------ n-grams
