@@ -44,16 +44,16 @@ def head_f1(train_x, train_y, tests, test_y, classifier, seed):
             for key, x in tests.items()}
 
 
-def run_fold(corpus, held_out, args: "FiguresConfig", kernels=PAPER_PARAMS["kernels"], which=EXPERIMENTS):
+def run_fold(corpus, held_out, config: "FiguresConfig", kernels=PAPER_PARAMS["kernels"], which=EXPERIMENTS):
     data = fold_data(corpus, held_out)
-    model = TTSNetClassifier(**{**PAPER_PARAMS, "kernels": kernels}, n_presentations=args.presentations,
-                             n_features=args.features, random_state=args.seed)
+    model = TTSNetClassifier(**{**PAPER_PARAMS, "kernels": kernels}, n_presentations=config.n_presentations,
+                             n_features=config.features, random_state=config.seed)
     model.fit(data.train_events, data.train_labels)
     taus = [f"{t:.1f}" for t in DEFAULT_TAUS]
     train_resp = model.responses(data.train_events, 1.0, "continue")
     test_resp = {(t, mode): model.responses(data.test_events, float(t), mode)
                  for t in taus for mode in (("continue", "prefix") if "modes" in which else ("continue",))}
-    y, ty, seed = data.train_labels, data.test_labels, args.seed
+    y, ty, seed = data.train_labels, data.test_labels, config.seed
     B = model.n_bins
     out = {}
 
@@ -151,31 +151,30 @@ def raster(model, data, corpus) -> dict:
 class _FoldJob:
     """What one fold computes: the experiments, the kernel pair, and whether it draws Fig. 16."""
 
-    args: FiguresConfig
+    config: FiguresConfig
     which: tuple[str, ...]
     kernels: tuple[str, str]
     raster_subject: str | None
 
 
 def _fold(corpus, held_out: str, job: _FoldJob) -> tuple[dict, dict | None]:
-    scores, model, data = run_fold(corpus, held_out, job.args, kernels=job.kernels, which=job.which)
+    scores, model, data = run_fold(corpus, held_out, job.config, kernels=job.kernels, which=job.which)
     return scores, (raster(model, data, corpus) if held_out == job.raster_subject else None)
 
 
 def run_figures(config: FiguresConfig = FiguresConfig()) -> dict:
     corpus, note = experiment_corpus(config.corpus, config.seed)
-    args = FiguresConfig(**{**config.__dict__, "presentations": config.n_presentations})
     subjects = corpus.subjects[: config.n_folds] if config.n_folds else corpus.subjects
     which = config.only
     start = time.perf_counter()
     main_which = tuple(w for w in which if w not in ("fig13", "fig16"))
     per_fold, fig16 = [], None
     if main_which or "fig16" in which:
-        job = _FoldJob(args, main_which, PAPER_PARAMS["kernels"], subjects[-1] if "fig16" in which else None)
+        job = _FoldJob(config, main_which, PAPER_PARAMS["kernels"], subjects[-1] if "fig16" in which else None)
         outputs = run_folds(_fold, corpus, subjects, job, n_jobs=config.jobs, progress=True)
         per_fold = [scores for scores, _ in outputs]
         fig16 = outputs[-1][1]
-    meta = {"folds": len(subjects), "presentations": args.presentations, "seed": config.seed,
+    meta = {"folds": len(subjects), "presentations": config.n_presentations, "seed": config.seed,
             "corpus": note, "runtime_s": time.perf_counter() - start, "machine": machine()}
     results = {"meta": meta, "curves": {name: summarise_curves([f[name] for f in per_fold], subjects)
                                         for name in main_which}}
@@ -185,7 +184,7 @@ def run_figures(config: FiguresConfig = FiguresConfig()) -> dict:
         start13 = time.perf_counter()
         curves = {}
         for pair in KERNEL_PAIRS:
-            outputs = run_folds(_fold, corpus, subjects, _FoldJob(args, ("fig13",), pair, None),
+            outputs = run_folds(_fold, corpus, subjects, _FoldJob(config, ("fig13",), pair, None),
                                 n_jobs=config.jobs)
             curves.update(summarise_curves([scores["fig13"] for scores, _ in outputs], subjects))
             print(f"kernels {pair} done ({time.perf_counter() - start13:.0f} s)", flush=True)
