@@ -9,7 +9,7 @@ benchmark, not a policy) twice with the same seed, which gives the same episode:
 2. instrumented: timing every ``mujoco.mj_step`` inside the steps (the same physics sub-steps of
    the same run), every IK solve and every ruckig plan.
 The ratio env / physics says what the environment costs on top of the physics alone (target:
-at most 2). Then ``--render-frames`` frames at 640 x 480 are rendered offscreen from each camera.
+at most 2), after a 20-step warm-up (numba loading its compiled kernels is a one-time cost). Then ``--render-frames`` frames at 640 x 480 are rendered offscreen from each camera.
 Writes benchmarks/results/env_speed.{json,md}.
 """
 
@@ -81,6 +81,10 @@ def main(argv: list[str]) -> int:
                 for s in range(args.episodes)]
 
     env = ScrubNurseEnv()
+    # warm-up: numba loads its compiled kernels at their first call, once per process
+    obs, info = env.reset(seed=0, options=episodes[0][1])
+    for _ in range(20):
+        obs, _, _, _, info = env.step(oracle_action(env, obs, info))
     plain_wall, plain_steps, summaries = 0.0, 0, []
     for seed, options in episodes:
         w, n, info = run_episode(env, seed, options)

@@ -58,7 +58,7 @@ from typing import Callable, NamedTuple
 import mujoco
 import numpy as np
 
-from controllers.ik import ArmIK
+from controllers.ik import ArmIK, UnreachableTargetError
 from controllers.trajectory import JointTrajectory
 from ttsnet.errors import ConfigError, InputError
 
@@ -88,8 +88,18 @@ class Phase(IntEnum):
 PHASE_NAMES: tuple[str, ...] = tuple(p.name.lower() for p in Phase)
 _DWELLS = (Phase.GRASP, Phase.RELEASE, Phase.UNGRASP)
 _HOLDS = (Phase.IDLE, Phase.READY, Phase.STAGED, Phase.PRESENT)
+# Empty-handed phases in which the separation guard moves the arm out of the surgeon's way.
+_YIELDING = (Phase.RELEASE, Phase.RETREAT, Phase.HOME, Phase.PREPARE, Phase.READY, Phase.IDLE,
+             Phase.TO_SLOT)
 # Phases in which the arm waits (for the surgeon or a command) rather than works.
 WAITING_PHASES = (Phase.IDLE, Phase.READY, Phase.STAGED)
+
+
+def _as_slice(index: np.ndarray):
+    index = np.asarray(index)
+    if index.size and np.array_equal(index, np.arange(index[0], index[0] + index.size)):
+        return slice(int(index[0]), int(index[0]) + index.size)
+    return index
 
 
 def weld_attach(model: mujoco.MjModel, data: mujoco.MjData, eq_id: int) -> None:
@@ -163,21 +173,44 @@ class HandoverConfig:
     pre_handover_distance: float = 0.03  # retreat short of the handover pose, along the handle
     pre_handover_height: float = 0.01  # retreat above the handover pose
     # The staging pose: this far short of the handover pose along the handle and above it, so the
-    # instrument waits outside near_hand_distance of the palm.
-    stage_distance: float = 0.06
-    stage_height: float = 0.03
+    # instrument waits outside near_hand_distance of the palm and above the surgeon's forearm
+    # (at 6 cm and 3 cm the forearm ran into the waiting arm in 78 frames of 12 procedures).
+    stage_distance: float = 0.15
+    stage_height: float = 0.10
+    # ... and while the surgeon's open hand is held out and waiting (``hand_out``, what the
+    # robot's camera sees) it waits this close instead, so that presenting takes a short move.
+    poised_distance: float = 0.06
+    poised_height: float = 0.03
+    max_replan_turn: float = 0.8  # rad: a poised re-plan turning any joint further is not taken
+    # The handle is laid across the palm (perpendicular to the forearm), not along the line from
+    # the arm's base, when the hand's pose is known.
+    handle_across_palm: bool = True
+    # After a release the magnet leaves straight up: the hand closes round the handle below it
+    # and the surgeon's forearm follows the hand back, under and behind the tool.
+    retreat_height: float = 0.12
+    retreat_distance: float = 0.0  # and back along the handle (0: straight up)
+    # Separation guard: an arm presenting, or empty-handed (releasing, retreating, going home or
+    # to the tray), that finds the surgeon's arm within guard_distance of its wrist or gripper
+    # moves away from it, up and out, by guard_step beyond that distance (presenting: it holds
+    # the handle out higher); the person's geoms are given to the controller.
+    guard_distance: float = 0.05
+    guard_step: float = 0.05
+    guard_wait: float = 1.0  # s the guard's retreat waits at most while the arm stays close
     grasp_tolerance: float = 0.01  # between tool face and grip site to switch the magnet on
     dwell: float = 0.05  # magnet switching (grasp, release, ungrasp): an electromagnet's ~50 ms
     retarget_distance: float = 0.01  # the hand's movement that re-plans the presentation
     # The handle is held this far above the palm: the hand closes up onto it, and the magnet
     # stays clear of the glove and the forearm.
-    handover_clearance: float = 0.045
+    handover_clearance: float = 0.07
     # Cartesian speed limit beside a person (issue 13: 0.25 m/s within 10 cm of the hand); legs
     # are planned to speed_margin of it, leaving room for the servos' tracking error.
     near_hand_distance: float = 0.10
     near_hand_speed: float = 0.25
     speed_margin: float = 0.88
     brake_margin: float = 0.02  # legs are planned against a zone this much wider
+    # ... and wider still by the hand's speed times this (s): a hand coming towards a moving tool
+    # must find it slow already (speed and separation monitoring, as in ISO/TS 15066).
+    hand_anticipation_s: float = 0.3
     speed_check_dt: float = 0.02  # s between the samples a planned leg is checked at
     blend_s: float = 0.08  # a blended leg hands over this long before it ends (0: always stop)
 
@@ -185,11 +218,14 @@ class HandoverConfig:
         if len(self.home_q) != 6 or not all(np.isfinite(self.home_q)):
             raise ConfigError(f"HandoverConfig.home_q must be 6 finite angles, got {self.home_q}")
         for name in ("approach_height", "pre_handover_distance", "grasp_tolerance", "dwell",
-                     "retarget_distance", "stage_distance", "near_hand_distance",
+                     "max_replan_turn",
+                     "retarget_distance", "stage_distance", "near_hand_distance", "retreat_height",
+                     "guard_distance", "guard_step", "guard_wait",
                      "near_hand_speed", "speed_check_dt"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"HandoverConfig.{name} must be > 0, got {getattr(self, name)}")
         for name in ("pre_handover_height", "handover_clearance", "stage_height", "blend_s",
+                     "retreat_distance", "hand_anticipation_s", "poised_distance", "poised_height",
                      "brake_margin"):
             if not getattr(self, name) >= 0:
                 raise ConfigError(f"HandoverConfig.{name} must be >= 0, got {getattr(self, name)}")
@@ -297,12 +333,22 @@ class HandoverController:
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, arm: ArmBinding, ik: ArmIK,
                  trajectory: JointTrajectory, config: HandoverConfig = HandoverConfig(),
-                 hand_site: int | None = None):
+                 hand_site: int | None = None, guard: tuple | None = None):
         self.model, self.data, self.arm = model, data, arm
         self.ik, self.traj, self.config = ik, trajectory, config
         self.hand_site = hand_site
+        # the servos' ctrl entries, as slices where they are contiguous (every physics step writes them)
+        self._position_ctrl = _as_slice(arm.position_actuators)
+        self._velocity_ctrl = _as_slice(arm.velocity_actuators)
+        # (the tool's geom ids, the person's geom ids) for the separation guard; None: no guard
+        self._guard_pairs = None if guard is None else \
+            [(int(a), int(b)) for a in guard[0] for b in guard[1]]
+        self._fromto = np.zeros(6)
         self.home_q = np.asarray(config.home_q, dtype=float)
         self.handover_target = np.zeros(3)
+        # Set by the caller each step: the surgeon's open hand is held out, waiting (the staged
+        # instrument then waits at the poised pose)
+        self.hand_out = False
         self.reset(0.0)
 
     # ------------------------------------------------------------------ state
@@ -314,6 +360,7 @@ class HandoverController:
         self.job: Item | None = None  # the instrument to fetch (and stage or present)
         self.held: Item | None = None  # the instrument on the magnet
         self.present_wanted = False  # the job goes on to the hand (else it waits staged)
+        self._poised = False  # the staging goal is the poised pose (the hand was out)
         self._phase = Phase.IDLE
         self._dwell_end = 0.0
         self._then: np.ndarray | None = None  # the rest of a leg split at the zone near the hand
@@ -329,6 +376,16 @@ class HandoverController:
         self._last_points: tuple[np.ndarray, np.ndarray] | None = None
         self._last_t = t
         self._last_held: Item | None = None
+        self._next_speed_check = t  # the peak speeds (and the guard) are sampled every speed_check_dt
+        # end of the guard's last move away from the surgeon (-inf: none since the last retreat)
+        self._yield_end = -np.inf
+        self.clearance = np.inf  # m, tool to the surgeon's arm at the last check (guard only)
+        self.guard_moves = 0  # how often the guard moved the arm away this episode
+        self._palm_seen = b""  # the palm's position at the last check against the plan (bytes)
+        self._palm_last: tuple[float, np.ndarray, bytes] | None = None  # (time s, position m, bytes)
+        self._palm_far = b""  # a palm found out of the tool's reach ...
+        self._next_hand_check = 0.0  # ... is checked again from this time (s)
+        self.hand_speed = 0.0  # m/s, the palm's speed between its last two poses
         self._write_ctrl(t)
 
     @property
@@ -409,10 +466,15 @@ class HandoverController:
     # ------------------------------------------------------------------ per physics step
     def control(self, t: float) -> None:
         """Advance the phase machine to time ``t`` (s) and write the servo set-points."""
-        if self.hand_site is not None:
+        if self.hand_site is not None and t >= self._next_speed_check:
             self._watch_speed(t)
+            if self._guard_pairs is not None:
+                self.clearance = self._clearance()
+                if t >= self._yield_end and (self._phase == Phase.PRESENT or (
+                        self._phase in _YIELDING and self.held is None)):
+                    self._guard(t)
         ph = self._phase
-        if self.hand_site is not None and not self._at_rest and ph not in _DWELLS and self._hand_moved():
+        if self.hand_site is not None and not self._at_rest and ph not in _DWELLS and self._hand_moved(t):
             # the hand moved since this leg was planned: plan it again against where it is now
             self._plan_limited(t, self.traj.goal if self._then is None else self._then)
         if self._then is not None and self.traj.end_time - t <= (self.config.blend_s if self._then_blend else 0.0):
@@ -422,9 +484,16 @@ class HandoverController:
                 self._leg_done(t)
         elif ph == Phase.PRESENT:
             self._follow_hand(t)
+        elif ph == Phase.STAGED and self.hand_out != self._poised:
+            self._poise(t)
         elif ph not in _HOLDS and self._then is None:
             remaining = self.traj.end_time - t
-            if remaining <= 0.0 or (remaining <= self.config.blend_s and self._next_row().blended):
+            # the guard's retreat waits where it is while the surgeon's arm is still close (for
+            # guard_wait at most: a surgeon who stays there must not block the next fetch)
+            crowded = ph == Phase.RETREAT and t < self._yield_end + self.config.guard_wait \
+                and self.clearance < 2.0 * self.config.guard_distance
+            if not crowded and (remaining <= 0.0 or (
+                    remaining <= self.config.blend_s and self._next_row().blended)):
                 self._leg_done(t)
         if not self._at_rest:
             self._write_ctrl(t)
@@ -449,9 +518,9 @@ class HandoverController:
             self._move(t, Phase.LIFT, self._lift_goal)
 
     def _write_ctrl(self, t: float) -> None:
-        q, v, _ = self.traj.sample(t)
-        self.data.ctrl[self.arm.position_actuators] = q
-        self.data.ctrl[self.arm.velocity_actuators] = v
+        q, v = self.traj.setpoint(t)
+        self.data.ctrl[self._position_ctrl] = q
+        self.data.ctrl[self._velocity_ctrl] = v
         # at rest the set-points stay constant: skip re-writing them every physics step
         self._at_rest = self.traj.finished(t)
 
@@ -476,6 +545,8 @@ class HandoverController:
         return next(r for r in _ROWS[self._phase] if r.when(self))
 
     def _leg_done(self, t: float) -> None:
+        if self._phase == Phase.RETREAT:
+            self._yield_end = -np.inf  # a guard's retreat is over
         row = self._next_row()
         if row.effect is not None:
             row.effect(self)
@@ -493,20 +564,41 @@ class HandoverController:
             return self.handover_target[None]
         return self.data.site_xpos[self.hand_site][None].copy()
 
-    def _hand_moved(self) -> bool:
+    def _hand_moved(self, t: float) -> bool:
         """The palm moved by ``retarget_distance`` since the leg was planned, within reach of it."""
         palm = self.data.site_xpos[self.hand_site]
+        # the figure is posed once a cue frame, not every physics step: a palm that has not moved
+        # since it was last found close to the plan's needs no check, one out of reach a check
+        # every speed_check_dt (the tool covers a few cm of the 0.3 m margin in that time)
+        seen = palm.tobytes()
+        if seen == self._palm_seen or (seen == self._palm_far and t < self._next_hand_check):
+            return False
+        self._track_hand(palm)
         if np.linalg.norm(palm - self._planned_hand) <= self.config.retarget_distance:
+            self._palm_seen = seen
             return False
         reach = self.config.near_hand_distance + self.config.brake_margin + 0.3
-        return bool(np.linalg.norm(palm - self.data.site_xpos[self.arm.tcp_site]) < reach)
+        if np.linalg.norm(palm - self.data.site_xpos[self.arm.tcp_site]) < reach:
+            return True
+        self._palm_far, self._next_hand_check = seen, t + self.config.speed_check_dt
+        return False
 
-    def _tool_points(self, q: np.ndarray) -> np.ndarray:
-        """Tool centre point and, while holding, the carried handle, at joint vector ``q``."""
-        pos, rot = self.ik.forward(q)
+    def _track_hand(self, palm: np.ndarray) -> None:
+        """The palm's speed (m/s) between the last two poses it was seen in."""
+        if self._palm_last is not None and palm.tobytes() == self._palm_last[2]:
+            return
+        t = float(self.data.time)
+        if self._palm_last is not None and t > self._palm_last[0]:
+            self.hand_speed = float(np.linalg.norm(palm - self._palm_last[1])) / (t - self._palm_last[0])
+        self._palm_last = (t, palm.copy(), palm.tobytes())
+
+    def _tool_points(self, qs: np.ndarray) -> np.ndarray:
+        """(n, 1 or 2, 3): tool centre point and, while holding, the carried handle, at joint
+        vectors ``qs`` (n, 6)."""
+        pos, rot = self.ik.forward_many(qs)
         if self.held is None:
-            return pos[None]
-        return np.stack([pos, pos + rot @ self.held.handle_in_tool])
+            return pos[:, None]
+        return np.stack([pos, pos + rot @ self.held.handle_in_tool], axis=1)
 
     def _plan_limited(self, t: float, goal: np.ndarray, split: bool = True) -> None:
         """Plan to ``goal`` keeping the speed limit near the hand.
@@ -530,10 +622,11 @@ class HandoverController:
             n = max(2, int(math.ceil(duration / c.speed_check_dt)) + 1)
             times = np.linspace(t, t + duration, n)
             states = [self.traj.sample(s) for s in times]
-            points = np.array([self._tool_points(q) for q, _, _ in states])
+            points = self._tool_points(np.array([q for q, _, _ in states]))
             # planned against a zone wider by brake_margin: room to slow down for a hand coming closer
+            zone = c.near_hand_distance + c.brake_margin + self.hand_speed * c.hand_anticipation_s
             near = np.min(np.linalg.norm(points[:, :, None] - hands[None, None], axis=-1),
-                          axis=(1, 2)) <= c.near_hand_distance + c.brake_margin
+                          axis=(1, 2)) <= zone
             if not near.any():
                 return
             if split and slow == 1.0 and not near.all():
@@ -571,9 +664,11 @@ class HandoverController:
         # a grasp or a release swaps the second point between the TCP and a handle: no speed there
         same = self._last_held is held
         self._last_points, self._last_t, self._last_held = (tcp, handle), t, held
+        self._next_speed_check = t + self.config.speed_check_dt - 1e-9
+        palm = d.site_xpos[self.hand_site]
+        self._track_hand(palm)
         if last is None or dt <= 0 or not same:
             return
-        palm = d.site_xpos[self.hand_site]
         r2 = self.config.near_hand_distance ** 2
         a, b = tcp - palm, handle - palm
         if a @ a <= r2:
@@ -582,6 +677,65 @@ class HandoverController:
         if held is not None and b @ b <= r2:
             w = handle - last[1]
             self.max_handle_speed_near_hand = max(self.max_handle_speed_near_hand, math.sqrt(w @ w) / dt)
+
+    def _poise(self, t: float) -> None:
+        """The hand came out (or went back): wait closer to it (or clear of it again), unless
+        the pose is out of reach or on another arm configuration (a swing across the room)."""
+        self._poised = self.hand_out
+        try:
+            goal = self._stage_goal()
+        except UnreachableTargetError:
+            return
+        if np.max(np.abs(goal - self.traj.goal)) > self.config.max_replan_turn:
+            return
+        self._plan_limited(t, goal)
+        self._at_rest = False
+
+    def _clearance(self) -> float:
+        """Distance (m) from the wrist and gripper to the surgeon's arm, up to 2 guard distances
+        (inf beyond); the witness segment of the nearest pair is left in ``_fromto``."""
+        c, m, d = self.config, self.model, self.data
+        if np.linalg.norm(d.site_xpos[self.hand_site] - d.site_xpos[self.arm.tcp_site]) > 0.6:
+            return np.inf  # the forearm is shorter than this: nothing of the arm is near the tool
+        nearest, fromto = 2.0 * c.guard_distance, None
+        for tool, person in self._guard_pairs:
+            dist = mujoco.mj_geomDistance(m, d, tool, person, nearest, self._fromto)
+            if dist < nearest:
+                nearest, fromto = dist, self._fromto.copy()
+        if fromto is None:
+            return np.inf
+        self._fromto[:] = fromto
+        return float(nearest)
+
+    def _guard(self, t: float) -> None:
+        """Move away, up and out, from the surgeon's arm when it comes within ``guard_distance``
+        of the tool (the phase becomes ``retreat``, which waits while the arm stays close; what
+        follows is what follows a retreat)."""
+        c, d = self.config, self.data
+        nearest = self.clearance
+        if nearest >= c.guard_distance:
+            return
+        away = self._fromto[:3] - self._fromto[3:]
+        away[2] = 0.0  # out horizontally (the witness segment flips inside a penetration) ...
+        n = np.linalg.norm(away)
+        tcp = d.site_xpos[self.arm.tcp_site]
+        if n < 1e-9 or nearest < 0:
+            away = tcp - d.site_xpos[self.hand_site]
+            away[2], n = 0.0, np.linalg.norm(tcp[:2] - d.site_xpos[self.hand_site][:2])
+        direction = np.array([0.0, 0.0, 1.0]) + (away / n if n > 1e-9 else 0.0)  # ... and up
+        direction /= np.linalg.norm(direction)
+        _, rot = self.ik.forward(self.traj.sample(t)[0])
+        try:
+            goal = self._solve(tcp + (c.guard_distance - nearest + c.guard_step) * direction, rot)
+        except UnreachableTargetError:
+            return  # nowhere to go from here: carry on
+        self.guard_moves += 1
+        if self._phase == Phase.PRESENT:  # hold the handle out higher, still presenting
+            self._plan_limited(t, goal)
+            self._at_rest = False
+        else:
+            self._move(t, Phase.RETREAT, goal)
+        self._yield_end = self.traj.end_time if self._then is None else t + 0.2
 
     # ------------------------------------------------------------------ goals
     def _solve(self, position, rotation) -> np.ndarray:
@@ -601,12 +755,31 @@ class HandoverController:
         return (self.data.site_xpos[item.grip_site].copy(),
                 self.data.site_xmat[item.grip_site].reshape(3, 3).copy())
 
-    def _tcp_for_handover(self, item: Item, palm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Tool pose that puts the item's handle just above ``palm``, lying flat, handle first."""
-        palm = palm + np.array([0.0, 0.0, self.config.handover_clearance])
+    def _handle_direction(self, palm: np.ndarray) -> np.ndarray:
+        """Horizontal unit vector along which the handle points into the hand.
+
+        From the arm's base towards the palm; with ``handle_across_palm`` and the hand's frame
+        known, across the palm instead (perpendicular to the forearm, the instrument's body on
+        the arm's side): the magnet then holds the instrument beside the hand, never above the
+        wrist and forearm, which follow the hand back after the take.
+        """
         d = palm - self.arm.base_position
         d[2] = 0.0
         d /= max(np.linalg.norm(d), 1e-9)
+        if not self.config.handle_across_palm or self.hand_site is None:
+            return d
+        forearm = self.data.site_xmat[self.hand_site].reshape(3, 3)[:, 0].copy()
+        forearm[2] = 0.0
+        n = np.linalg.norm(forearm)
+        if n < 0.3:  # the forearm points steeply up or down: no horizontal direction to cross
+            return d
+        across = np.array([-forearm[1], forearm[0], 0.0]) / n
+        return across if across @ d >= 0.0 else -across
+
+    def _tcp_for_handover(self, item: Item, palm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Tool pose that puts the item's handle just above ``palm``, lying flat, handle first."""
+        d = self._handle_direction(palm)
+        palm = palm + np.array([0.0, 0.0, self.config.handover_clearance])
         up = np.array([0.0, 0.0, 1.0])
         body_rot = np.column_stack([np.cross(d, up), d, up])  # body y = handle direction
         body_pos = palm - body_rot @ item.handle_in_body
@@ -620,8 +793,9 @@ class HandoverController:
 
     def _stage_goal(self) -> np.ndarray:
         c = self.config
-        return self._back_off(*self._tcp_for_handover(self.held, self.handover_target),
-                              c.stage_distance, c.stage_height)
+        distance, height = (c.poised_distance, c.poised_height) if self._poised else \
+            (c.stage_distance, c.stage_height)
+        return self._back_off(*self._tcp_for_handover(self.held, self.handover_target), distance, height)
 
     def _handover_goal(self) -> np.ndarray:
         pos, rot = self._tcp_for_handover(self.held, self.handover_target)
@@ -636,7 +810,7 @@ class HandoverController:
 
     def _retreat_goal(self) -> np.ndarray:
         c = self.config
-        return self._back_off(*self.ik.forward(self.traj.goal), c.stage_distance, c.stage_height)
+        return self._back_off(*self.ik.forward(self.traj.goal), c.retreat_distance, c.retreat_height)
 
     def _mark_presented(self) -> None:
         self._presented_at = self.handover_target.copy()

@@ -85,6 +85,9 @@ class ArmIK:
         self._task = mink.FrameTask(site, "site", position_cost=1.0, orientation_cost=1.0,
                                     lm_damping=config.lm_damping)
         self._limits = [mink.ConfigurationLimit(model, min_distance_from_limits=config.limit_margin)]
+        # forward kinematics alone, without mink's Jacobian bookkeeping: planners call it often
+        self._fk = mujoco.MjData(model)
+        self._site_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, site)
         self.last_iterations = 0
 
     @property
@@ -93,9 +96,24 @@ class ArmIK:
 
     def forward(self, q) -> tuple[np.ndarray, np.ndarray]:
         """Tool position (m) and rotation matrix at joint vector ``q`` (rad)."""
-        self._configuration.update(self._check_q(q, "q"))
-        pose = self._configuration.get_transform_frame_to_world(self.site, "site")
-        return pose.translation().copy(), pose.rotation().as_matrix().copy()
+        d = self._fk
+        d.qpos[:] = self._check_q(q, "q")
+        mujoco.mj_kinematics(self.model, d)
+        return d.site_xpos[self._site_id].copy(), d.site_xmat[self._site_id].reshape(3, 3).copy()
+
+    def forward_many(self, qs) -> tuple[np.ndarray, np.ndarray]:
+        """Tool positions (n, 3) m and rotation matrices (n, 3, 3) at joint vectors ``qs`` (n, 6) rad."""
+        arr = np.asarray(qs, dtype=float)
+        if arr.ndim != 2 or arr.shape[1] != self.n_joints or not np.all(np.isfinite(arr)):
+            raise InputError(f"ArmIK: qs must be (n, {self.n_joints}) finite joint angles (rad), "
+                             f"got shape {arr.shape}")
+        d, site = self._fk, self._site_id
+        pos, rot = np.empty((len(arr), 3)), np.empty((len(arr), 9))
+        for i, q in enumerate(arr):
+            d.qpos[:] = q
+            mujoco.mj_kinematics(self.model, d)
+            pos[i], rot[i] = d.site_xpos[site], d.site_xmat[site]
+        return pos, rot.reshape(-1, 3, 3)
 
     def solve(self, position, rotation, seed, fallbacks: Sequence = ()) -> np.ndarray:
         """Joint vector (rad) putting the tool at ``position`` with ``rotation``.

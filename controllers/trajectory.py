@@ -187,6 +187,14 @@ class JointTrajectory:
         pos, vel, acc = self._traj.at_time(max(0.0, float(t) - self._t0))
         return np.asarray(pos), np.asarray(vel), np.asarray(acc)
 
+    def setpoint(self, t: float) -> tuple:
+        """Position and velocity at time ``t`` as plain sequences (the servo set-points written
+        every physics step, without the arrays :meth:`sample` builds)."""
+        if not self._moving or t >= self._t0 + self._duration:
+            return self._goal, (0.0,) * self._goal.size
+        pos, vel, _ = self._traj.at_time(max(0.0, float(t) - self._t0))
+        return pos, vel
+
     def finished(self, t: float) -> bool:
         return not self._moving or t >= self._t0 + self._duration
 

@@ -175,7 +175,7 @@ class ScrubNurseEnv(gym.Env):
         self.controller = HandoverController(
             self.model, self.data, self.room.arm, ArmIK(load_arm(), "tcp", config.ik),
             JointTrajectory(UR5E_LIMITS, config.motion), config.handover,
-            hand_site=self.room.surgeon.palm_site)
+            hand_site=self.room.surgeon.palm_site, guard=self.room.guard_geoms)
         self._corpus = None if corpus is None else self._load_corpus(corpus)
         self._surgeon = SyntheticSurgeon(config.surgeon)
         self._channels = list(self._corpus.channels) if self._corpus else list(CHANNEL_NAMES)
@@ -412,6 +412,7 @@ class ScrubNurseEnv(gym.Env):
         lo, hi = self._box
         ctl.handover_target = target.copy() if np.all((target >= lo) & (target <= hi)) \
             else self._nominal.copy()
+        ctl.hand_out = self._hand_out()
         for _ in range(self.frame_skip):
             ctl.control(self.data.time)
             mujoco.mj_step(self.model, self.data)

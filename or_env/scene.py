@@ -157,6 +157,13 @@ class Room:
                                          if m.geom(g).name.startswith(_FORBIDDEN_PREFIXES)])
         self._robot_mask = np.zeros(m.ngeom, bool)
         self._robot_mask[self.robot_geoms] = True
+        # The separation guard's pairs: the wrist and the gripper against the surgeon's arm.
+        tool_bodies = {_id(m, obj.mjOBJ_BODY, b) for b in ("ur5e_link4", "ur5e_link5", "ur5e_link6", "magnet")}
+        person_bodies = {up, hand, _id(m, obj.mjOBJ_BODY, "surgeon_forearm")}
+        self.guard_geoms = (
+            np.array([g for g in self.robot_geoms if m.geom_bodyid[g] in tool_bodies]),
+            np.array([g for g in range(m.ngeom) if m.geom_bodyid[g] in person_bodies
+                      and (m.geom_contype[g] or m.geom_conaffinity[g])]))
         self._forbidden_mask = np.zeros(m.ngeom, bool)
         self._forbidden_mask[self.forbidden_geoms] = True
 

@@ -23,8 +23,11 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+from numba import njit
 
+from or_env.channels import RATE_HZ
 from or_env.scene import Room
+from ttsnet.errors import ConfigError
 
 _HEAD = ("kinect.head_x", "kinect.head_y", "kinect.head_z")
 _HAND = ("kinect.handRight_x", "kinect.handRight_y", "kinect.handRight_z")
@@ -41,8 +44,18 @@ class FigureConfig:
     wrist_to_palm: float = 0.05  # m, wrist to the palm site along the hand
     rest_hand: tuple[float, float, float] = (0.2, -0.06, 1.17)  # m, over the incision
     nominal_hand: tuple[float, float, float] = (0.45, -0.01, 1.26)  # m, held out to the nurse
+    # The figure is the surgeon's body, the Kinect a noisy measurement of it: a tracking jump
+    # (the hand "moving" 18 cm in one frame) would teleport the mocap arm through whatever is
+    # there. The palm follows the measurement at most this fast (m/s), about the peak speed of a
+    # human reaching movement.
+    max_hand_speed: float = 2.0
     finger_closed: float = 1.3  # rad
     thumb_closed: float = 1.0  # rad
+
+    def __post_init__(self) -> None:
+        for name in ("upper_arm", "forearm", "wrist_to_palm", "max_hand_speed"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"FigureConfig.{name} must be > 0, got {getattr(self, name)!r}")
 
 
 def kinect_to_room(v: np.ndarray) -> np.ndarray:
@@ -50,31 +63,71 @@ def kinect_to_room(v: np.ndarray) -> np.ndarray:
     return np.array([-v[0], -v[2], v[1]])
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    # np.cross is general over axes and ten times slower for one pair of 3-vectors
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
-                     a[0] * b[1] - a[1] * b[0]])
-
-
-def _unit(v: np.ndarray) -> np.ndarray:
-    return v / max(float(np.sqrt(v @ v)), 1e-9)
-
-
+@njit(cache=True)
 def _frame_quat(x_axis: np.ndarray) -> np.ndarray:
-    """Quaternion of a frame with the given x axis and its z axis as close to up as possible."""
-    x = _unit(x_axis)
+    """Quaternion (w, x, y, z) of a frame with the given x axis and its z axis as close to up as
+    possible."""
+    x = x_axis / max(np.sqrt(x_axis @ x_axis), 1e-9)
     z = np.array([0.0, 0.0, 1.0]) - x[2] * x
-    z = _unit(z) if z @ z > 1e-12 else np.array([1.0, 0.0, 0.0])
-    y = _cross(z, x)
+    nz = np.sqrt(z @ z)
+    z = z / nz if nz > 1e-6 else np.array([1.0, 0.0, 0.0])
+    y = np.array([z[1] * x[2] - z[2] * x[1], z[2] * x[0] - z[0] * x[2], z[0] * x[1] - z[1] * x[0]])
+    # rotation matrix with columns x, y, z to a quaternion (Shepperd's method)
+    m00, m11, m22 = x[0], y[1], z[2]
+    tr = m00 + m11 + m22
     q = np.empty(4)
-    mujoco.mju_mat2Quat(q, np.column_stack([x, y, z]).ravel())
-    return q
+    if tr > 0.0:
+        s = 2.0 * np.sqrt(tr + 1.0)
+        q[0], q[1], q[2], q[3] = 0.25 * s, (y[2] - z[1]) / s, (z[0] - x[2]) / s, (x[1] - y[0]) / s
+    elif m00 > m11 and m00 > m22:
+        s = 2.0 * np.sqrt(1.0 + m00 - m11 - m22)
+        q[0], q[1], q[2], q[3] = (y[2] - z[1]) / s, 0.25 * s, (y[0] + x[1]) / s, (z[0] + x[2]) / s
+    elif m11 > m22:
+        s = 2.0 * np.sqrt(1.0 + m11 - m00 - m22)
+        q[0], q[1], q[2], q[3] = (z[0] - x[2]) / s, (y[0] + x[1]) / s, 0.25 * s, (z[1] + y[2]) / s
+    else:
+        s = 2.0 * np.sqrt(1.0 + m22 - m00 - m11)
+        q[0], q[1], q[2], q[3] = (x[1] - y[0]) / s, (z[0] + x[2]) / s, (z[1] + y[2]) / s, 0.25 * s
+    return q / np.sqrt(q @ q)
 
 
-def _axis_quat(axis: Sequence[float], angle: float) -> np.ndarray:
-    q = np.empty(4)
-    mujoco.mju_axisAngle2Quat(q, np.asarray(axis, dtype=float), float(angle))
-    return q
+@njit(cache=True)
+def _mul_quat(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.array([a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
+                     a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+                     a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
+                     a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0]])
+
+
+@njit(cache=True)
+def head_quat(yaw: float, pitch: float, roll: float) -> np.ndarray:
+    """The head's orientation: + yaw turns the face (+y) towards +x, then pitch about x, roll
+    about y (rad)."""
+    q_yaw = np.array([np.cos(-yaw / 2), 0.0, 0.0, np.sin(-yaw / 2)])
+    q_pitch = np.array([np.cos(pitch / 2), np.sin(pitch / 2), 0.0, 0.0])
+    q_roll = np.array([np.cos(roll / 2), 0.0, np.sin(roll / 2), 0.0])
+    return _mul_quat(_mul_quat(q_yaw, q_pitch), q_roll)
+
+
+@njit(cache=True)
+def arm_pose(shoulder: np.ndarray, palm: np.ndarray, upper_arm: float, forearm: float,
+             wrist_to_palm: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Two-link inverse kinematics of the right arm, elbow down and out: ``(elbow, wrist,
+    upper-arm quaternion, forearm quaternion)`` for the palm at ``palm`` (m, room frame)."""
+    reach = palm - shoulder
+    wrist = palm - wrist_to_palm * reach / max(np.sqrt(reach @ reach), 1e-9)
+    w = wrist - shoulder
+    dist = np.sqrt(w @ w)
+    u = w / max(dist, 1e-9)
+    d = min(max(dist, 0.1), upper_arm + forearm - 1e-4)
+    wrist = shoulder + d * u
+    pole = np.array([0.4, 0.0, -1.0])  # the elbow hangs down and a little out
+    n = pole - (pole @ u) * u
+    n = n / max(np.sqrt(n @ n), 1e-9)
+    cos_a = (upper_arm * upper_arm + d * d - forearm * forearm) / (2 * upper_arm * d)
+    a = np.arccos(min(max(cos_a, -1.0), 1.0))
+    elbow = shoulder + upper_arm * (np.cos(a) * u + np.sin(a) * n)
+    return elbow, wrist, _frame_quat(elbow - shoulder), _frame_quat(wrist - elbow)
 
 
 class SurgeonFigure:
@@ -91,6 +144,7 @@ class SurgeonFigure:
 
     def reset(self) -> None:
         self._last = {"head": None, "hand": None, "angles": np.zeros(3), "state": 0.0}
+        self._palm: np.ndarray | None = None  # where the palm was posed last (m)
         self.hand_open = False
 
     def _valid(self, key: str, values: np.ndarray):
@@ -116,30 +170,21 @@ class SurgeonFigure:
         angles = np.where(np.isfinite(angles), angles, self._last["angles"])
         self._last["angles"] = angles
         yaw, pitch, roll = angles
-        q_yaw = _axis_quat((0, 0, 1), -yaw)  # + yaw turns the face (+y) towards +x
-        q_pitch = _axis_quat((1, 0, 0), pitch)
-        q_roll = _axis_quat((0, 1, 0), roll)
-        q = np.empty(4)
-        mujoco.mju_mulQuat(q, q_yaw, q_pitch)
-        mujoco.mju_mulQuat(q, q, q_roll)
-        data.mocap_quat[sb.head] = q
+        data.mocap_quat[sb.head] = head_quat(yaw, pitch, roll)
 
         palm = self.hand_target(frame, ready)
-        shoulder = sb.shoulder
-        wrist = palm - cfg.wrist_to_palm * _unit(palm - shoulder)
-        l1, l2 = cfg.upper_arm, cfg.forearm
-        u = _unit(wrist - shoulder)
-        d = float(np.clip(np.sqrt((wrist - shoulder) @ (wrist - shoulder)), 0.1, l1 + l2 - 1e-4))
-        wrist = shoulder + d * u
-        pole = np.array([0.4, 0.0, -1.0])  # the elbow hangs down and a little out
-        n = _unit(pole - (pole @ u) * u)
-        cos_a = (l1 * l1 + d * d - l2 * l2) / (2 * l1 * d)
-        a = np.arccos(np.clip(cos_a, -1.0, 1.0))
-        elbow = shoulder + l1 * (np.cos(a) * u + np.sin(a) * n)
-        data.mocap_pos[sb.upperarm] = shoulder
-        data.mocap_quat[sb.upperarm] = _frame_quat(elbow - shoulder)
+        if self._palm is not None:
+            step = palm - self._palm
+            most = cfg.max_hand_speed / RATE_HZ  # posed once a cue frame
+            n = float(np.sqrt(step @ step))
+            if n > most:
+                palm = self._palm + step * (most / n)
+        self._palm = palm
+        elbow, wrist, upper_q, fore_q = arm_pose(np.asarray(sb.shoulder, dtype=float), palm,
+                                                 cfg.upper_arm, cfg.forearm, cfg.wrist_to_palm)
+        data.mocap_pos[sb.upperarm] = sb.shoulder
+        data.mocap_quat[sb.upperarm] = upper_q
         data.mocap_pos[sb.forearm] = elbow
-        fore_q = _frame_quat(wrist - elbow)
         data.mocap_quat[sb.forearm] = fore_q
         data.mocap_pos[sb.hand] = wrist
         data.mocap_quat[sb.hand] = fore_q

@@ -205,13 +205,24 @@ def rank_features(segments, labels, channels, *, n_levels: int = 8, causal: bool
     lengths = np.array([end - lead_in for _, end in cuts])
     event = np.repeat(np.arange(len(cuts)), lengths)
     weight = np.repeat(1.0 / lengths, lengths)
+    # Every prefix is the start of its event: the N rows of all prefixes are rows of the events'
+    # own frames (``base``, each event's longest prefix), ``row`` says which, ``count`` how often.
+    longest = np.zeros(len(segs), dtype=np.int64)
+    for i, end in cuts:
+        longest[i] = max(longest[i], end - lead_in)
+    offset = np.concatenate([[0], np.cumsum(longest)[:-1]])
+    cut_event = np.array([i for i, _ in cuts])
+    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+    row = np.arange(lengths.sum()) + np.repeat(offset[cut_event] - starts, lengths)
+    count = np.bincount(row, minlength=int(longest.sum()))
+    probs = np.linspace(0, 1, n_levels + 1)[1:-1]
     scores = np.zeros((m, len(FILTERS)))
     for k, name in enumerate(FILTERS):
         filtered = [apply_filter(s, name, causal) for s in segs]
-        frames = np.concatenate([filtered[i][lead_in:end] for i, end in cuts])  # (N, M)
-        qs = np.quantile(frames, np.linspace(0, 1, n_levels + 1)[1:-1], axis=0)  # (Q-1, M)
-        level = np.stack([np.searchsorted(qs[:, j], frames[:, j], side="right")
-                          for j in range(m)], axis=1)  # (N, M) in 0..Q-1
+        base = np.concatenate([f[lead_in:lead_in + n] for f, n in zip(filtered, longest)])  # (N0, M)
+        qs = _repeated_quantiles(base, count, probs)  # (Q-1, M), as np.quantile of all N rows
+        level = np.stack([np.searchsorted(qs[:, j], base[:, j], side="right")
+                          for j in range(m)], axis=1)[row]  # (N, M) in 0..Q-1
         flat = (event[:, None] * m + np.arange(m)[None, :]) * n_levels + level
         hist = np.bincount(flat.ravel(), weights=np.repeat(weight, m),
                            minlength=len(cuts) * m * n_levels).reshape(len(cuts), m * n_levels)
@@ -221,6 +232,34 @@ def rank_features(segments, labels, channels, *, n_levels: int = 8, causal: bool
     order = sorted(((c, k) for c in range(m) for k in range(len(FILTERS))),
                    key=lambda ck: (-scores[ck], ck))
     return [(FeatureSpec(c, FILTERS[k]), float(scores[c, k])) for c, k in order]
+
+
+def _repeated_quantiles(x: np.ndarray, count: np.ndarray, probs: np.ndarray) -> np.ndarray:
+    """``np.quantile(np.repeat(x, count, axis=0), probs, axis=0)`` (its default linear method,
+    the same floating-point steps) without building the repeated array: (len(probs), M)."""
+    n = int(count.sum())
+    order = np.argsort(x, axis=0)  # ties hold equal values: their order does not matter
+    sorted_x = np.take_along_axis(x, order, axis=0)
+    cum = np.cumsum(count[order], axis=0)  # (N0, M): repeated rows up to each sorted value
+    virtual = probs * (n - 1)
+    previous = np.floor(virtual)
+    nxt = np.minimum(previous + 1, n - 1)
+    gamma = (virtual - previous)[:, None]
+    out = np.empty((probs.size, x.shape[1]))
+    for j in range(x.shape[1]):
+        a = sorted_x[np.searchsorted(cum[:, j], previous, side="right"), j]
+        b = sorted_x[np.searchsorted(cum[:, j], nxt, side="right"), j]
+        out[:, j] = _lerp(a, b, gamma[:, 0])
+    return out
+
+
+def _lerp(a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
+    # numpy's own interpolation in quantile (numpy.lib._function_base_impl._lerp)
+    diff = b - a
+    out = np.asarray(a + diff * t)
+    np.subtract(b, diff * (1 - t), out=out, where=t >= 0.5)
+    out[a == b] = a[a == b]
+    return out
 
 
 def select_features(segments, labels, channels, m: int = 10, *, n_levels: int = 8,

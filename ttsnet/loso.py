@@ -83,10 +83,15 @@ def run_folds(fn: Callable, data, subjects: Sequence[str], config, *, n_jobs: in
     jobs = resolve_jobs(n_jobs)
     with progress_bar(enabled=progress, total=len(subjects), desc=desc, unit="fold") as bar:
         if backend == "loky" and (jobs == 1 or len(subjects) == 1):
+            from threadpoolctl import threadpool_limits
+
             results = []
-            for s in subjects:
-                results.append(fn(data, s, config))
-                bar.update()
+            # the folds' linear algebra is small: BLAS threads cost more than they give (quick
+            # evaluation 57.8 s with two, 53.4 s with one); joblib's workers are limited alike
+            with threadpool_limits(1, user_api="blas"):
+                for s in subjects:
+                    results.append(fn(data, s, config))
+                    bar.update()
             return results
         context = _dask_backend(scheduler) if backend == "dask" else contextlib.nullcontext()
         with context:

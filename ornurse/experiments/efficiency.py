@@ -27,6 +27,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import importlib
+import inspect
 import json
 import time
 from dataclasses import asdict, dataclass, field
@@ -62,9 +63,11 @@ ANCHORS = {
     "Gestonurse (gesture-driven robotic nurse): slower than a human nurse by": 0.83,
 }
 _WAITING = tuple(PHASE_NAMES[p] for p in WAITING_PHASES)
-# The packages whose code the cached fold models depend on: their source is part of the key, so
-# a cache trained by other code is never read back.
-_MODEL_PACKAGES = ("ttsnet", "controllers")
+# The code the cached fold models depend on: the ttsnet package (the models) and this module's
+# training functions (listed in code_fingerprint); their source is part of the key, so a cache
+# trained by other code is never read back. The motion and the policies are not: they only run
+# the models, so changing them re-runs the episodes without retraining.
+_MODEL_PACKAGES = ("ttsnet",)
 
 
 @dataclass(frozen=True)
@@ -126,13 +129,16 @@ def fingerprint(corpus: Corpus) -> str:
 
 @functools.lru_cache(maxsize=1)
 def code_fingerprint() -> str:
-    """A digest of the source of :data:`_MODEL_PACKAGES`, for cache keys."""
+    """A digest of the source of :data:`_MODEL_PACKAGES` and of the functions that train and
+    tune a fold's models, for cache keys."""
     h = hashlib.sha256()
     for package in _MODEL_PACKAGES:
         root = Path(importlib.import_module(package).__file__).parent
         for path in sorted(root.rglob("*.py")):
             h.update(str(path.relative_to(root)).encode())
             h.update(path.read_bytes())
+    for function in (_fit_models, tune_thresholds, _inner_guesses, lowest_threshold):
+        h.update(inspect.getsource(function).encode())
     return h.hexdigest()[:16]
 
 
@@ -441,7 +447,10 @@ def write_efficiency(results: dict, directory: str | Path, command: str) -> str:
     (directory / "efficiency.json").write_text(json.dumps(results, indent=2))
     cfg = results["config"]
     subjects = sorted({e["subject"] for e in results["episodes"]})
-    text = (f"Produced by `{command}` in {results['runtime_s']:.0f} s: {len(subjects)} held-out "
+    model_s = sum(f.get("models", 0.0) for f in results.get("fold_s", {}).values())
+    text = (f"Produced by `{command}` in {results['runtime_s']:.0f} s ({model_s:.0f} s of it in "
+            f"training or loading the fold models, summed over folds; they are cached under "
+            f"{cfg.get('cache_dir')}): {len(subjects)} held-out "
             f"subjects, trial {cfg['trial']}"
             + (f", first {cfg['max_requests']} requests" if cfg["max_requests"] else ", whole procedures")
             + f", streaming TTSNet {cfg['n_features']} networks x {cfg['n_presentations']} presentations "

@@ -63,6 +63,15 @@ class Rig:
                 self.contacts.extend(self.room.robot_contacts(d))
         return done()
 
+    def begin(self, command, phase):
+        """From home, ``command`` (fetch or stage) the scalpel and run until ``phase``."""
+        self.ctl.reset(self.t)
+        mujoco.mj_forward(self.model, self.data)
+        scalpel = self.room.items[0]
+        command(self.t, scalpel)
+        assert self.run_until(lambda: self.ctl.phase == phase)
+        return scalpel
+
     def handle(self, item):
         return self.data.xpos[item.body] + self.data.xmat[item.body].reshape(3, 3) @ item.handle_in_body
 
@@ -189,12 +198,7 @@ def test_every_leg_that_ends_has_a_transition_and_an_unconditional_last_row():
 
 
 def test_a_staged_instrument_waits_clear_of_the_hand_then_is_presented_within_the_speed_limit(rig):
-    d, room = rig.data, rig.room
-    rig.ctl.reset(rig.t)
-    mujoco.mj_forward(rig.model, d)
-    scalpel = room.items[0]
-    rig.ctl.stage(rig.t, scalpel)
-    assert rig.run_until(lambda: rig.ctl.phase == Phase.STAGED)
+    scalpel = rig.begin(rig.ctl.stage, Phase.STAGED)
     rig.run_until(lambda: False, limit_s=0.5)
     assert rig.ctl.phase == Phase.STAGED and rig.ctl.presenting is None  # it waits
     staged_gap = np.linalg.norm(rig.handle(scalpel) - rig.palm)
@@ -203,7 +207,9 @@ def test_a_staged_instrument_waits_clear_of_the_hand_then_is_presented_within_th
     start = rig.t
     assert rig.ctl.present(rig.t)
     assert rig.run_until(lambda: rig.ctl.phase == Phase.PRESENT)
-    assert rig.t - start < 1.0  # the final approach from the staging pose
+    # the final approach from the staging pose (15 cm back, 10 cm up), its last 12 cm at the
+    # speed limit near the hand
+    assert rig.t - start < 1.6
     assert np.linalg.norm(rig.handle(scalpel) - rig.palm) < EnvConfig().capture_radius
     assert 0.05 < rig.ctl.max_speed_near_hand <= HandoverConfig().near_hand_speed
     assert rig.contacts == []
@@ -245,3 +251,87 @@ def test_a_tiny_move_from_a_moving_state_is_planned_where_ruckig_cannot_synchron
     duration = traj.plan(0.0, q, v, a, goal)
     assert 0.0 < duration < 0.2
     np.testing.assert_allclose(traj.sample(duration)[0], goal, atol=1e-9)
+
+
+def test_the_handle_is_laid_across_the_palm_perpendicular_to_the_forearm(rig):
+    scalpel = rig.begin(rig.ctl.fetch, Phase.PRESENT)
+    handle_dir = rig.data.xmat[scalpel.body].reshape(3, 3)[:, 1]  # body y: along the handle
+    forearm = rig.data.site_xmat[rig.room.surgeon.palm_site].reshape(3, 3)[:, 0]
+    forearm = forearm - forearm[2] * np.array([0.0, 0.0, 1.0])
+    assert abs(handle_dir @ forearm) / np.linalg.norm(forearm) < 0.1
+    assert rig.contacts == []
+
+
+def test_the_guard_moves_an_idle_arm_up_and_away_from_a_forearm_that_comes_close(rig):
+    d, m, sb = rig.data, rig.model, rig.room.surgeon
+    saved = d.mocap_pos.copy(), d.mocap_quat.copy()
+    ctl = HandoverController(rig.model, d, rig.room.arm, rig.ik, JointTrajectory(),
+                             hand_site=sb.palm_site, guard=rig.room.guard_geoms)
+    ctl.reset(rig.t)
+    mujoco.mj_forward(m, d)
+    tcp = d.site_xpos[rig.room.arm.tcp_site].copy()
+    # the forearm's capsule (radius 36 mm, along its body x) lying 2 cm under the magnet face
+    d.mocap_pos[sb.forearm] = tcp - np.array([0.13, 0.0, 0.036 + 0.02])
+    d.mocap_quat[sb.forearm] = (1.0, 0.0, 0.0, 0.0)
+    d.mocap_pos[sb.hand] = tcp + np.array([0.13, 0.0, -0.056])  # the hand beyond it
+    d.mocap_quat[sb.hand] = (1.0, 0.0, 0.0, 0.0)
+    mujoco.mj_forward(m, d)
+    forearm_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "surgeon_forearm_geom")
+    face = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "magnet_face")
+    before = mujoco.mj_geomDistance(m, d, face, forearm_geom, 1.0, None)
+    try:
+        t = rig.t
+        for _ in range(500):  # 1 s
+            ctl.control(t)
+            mujoco.mj_step(m, d)
+            t += DT
+        after = mujoco.mj_geomDistance(m, d, face, forearm_geom, 1.0, None)
+        assert ctl.guard_moves >= 1
+        assert before < HandoverConfig().guard_distance < after
+        assert d.site_xpos[rig.room.arm.tcp_site][2] > tcp[2] + 0.02  # up
+        assert rig.room.robot_contact_count(d) == 0
+        assert ctl.phase == Phase.RETREAT  # waiting there while the forearm stays close ...
+        for _ in range(1000):  # 2 s more
+            ctl.control(t)
+            mujoco.mj_step(m, d)
+            t += DT
+        phases = [change.phase for change in ctl.log]
+        # ... but not for ever: after guard_wait it goes on (home), the guard watching again
+        assert Phase.HOME in phases[phases.index(Phase.RETREAT):]
+    finally:
+        d.mocap_pos[:], d.mocap_quat[:] = saved
+        ctl.reset(rig.t)
+        rig.ctl.reset(rig.t)
+        mujoco.mj_forward(m, d)
+
+
+def test_a_hand_coming_towards_the_tool_widens_the_zone_it_is_slowed_in(rig):
+    ctl = rig.ctl
+    ctl.reset(rig.t)
+    assert ctl.hand_speed == 0.0
+    palm = rig.data.site_xpos[rig.room.surgeon.palm_site].copy()
+    ctl._track_hand(palm)
+    rig.data.time += 0.05
+    ctl._track_hand(palm + np.array([0.05, 0.0, 0.0]))  # 5 cm in one 50 ms frame
+    assert ctl.hand_speed == pytest.approx(1.0)
+    ctl.reset(rig.t)
+
+
+def test_a_staged_instrument_waits_closer_while_the_hand_is_held_out_and_clear_again_after(rig):
+    scalpel = rig.begin(rig.ctl.stage, Phase.STAGED)
+    rig.run_until(lambda: False, limit_s=0.5)
+    far = np.linalg.norm(rig.handle(scalpel) - rig.palm)
+    try:
+        rig.ctl.hand_out = True
+        rig.run_until(lambda: False, limit_s=2.0)
+        near = np.linalg.norm(rig.handle(scalpel) - rig.palm)
+        assert rig.ctl.phase == Phase.STAGED and rig.ctl.presenting is None  # still waiting
+        assert near < far - 0.05
+        rig.ctl.hand_out = False
+        rig.run_until(lambda: False, limit_s=2.0)
+        assert np.linalg.norm(rig.handle(scalpel) - rig.palm) == pytest.approx(far, abs=0.01)
+        assert rig.ctl.max_speed_near_hand <= HandoverConfig().near_hand_speed
+        assert rig.contacts == []
+    finally:
+        rig.ctl.hand_out = False
+        rig.ctl.reset(rig.t)

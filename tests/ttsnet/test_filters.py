@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from ttsnet.filters import (FILTERS, KERNELS, FeatureSpec, apply_filter, extract, feature_table,
                             rank_features, select_features)
@@ -148,3 +150,16 @@ def test_selection_can_rank_on_prefixes_and_keep_one_filter_per_channel():
     early = select_features(segs, np.array(labels), ["a", "b", "c"], m=2, one_per_channel=True,
                             causal=True, prefix_taus=(0.1, 0.2))
     assert early[0].channel == 1 and len({s.channel for s in early}) == 2
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.integers(1, 40), st.integers(1, 4), st.integers(0, 2 ** 31 - 1), st.booleans())
+def test_quantiles_of_repeated_rows_equal_numpys_quantiles_of_the_repeated_array(n, m, seed, ties):
+    from ttsnet.filters import _repeated_quantiles
+
+    rng = np.random.default_rng(seed)
+    x = rng.integers(0, 4, (n, m)).astype(float) if ties else rng.normal(size=(n, m))
+    count = rng.integers(1, 6, n)
+    probs = np.linspace(0, 1, 9)[1:-1]
+    want = np.quantile(np.repeat(x, count, axis=0), probs, axis=0)
+    assert np.array_equal(_repeated_quantiles(x, count, probs), want)
