@@ -621,8 +621,9 @@ class HandoverController:
                 return
             n = max(2, int(math.ceil(duration / c.speed_check_dt)) + 1)
             times = np.linspace(t, t + duration, n)
-            states = [self.traj.sample(s) for s in times]
-            points = self._tool_points(np.array([q for q, _, _ in states]))
+            samples = [self.traj.setpoint(s) for s in times]
+            qs = np.array([q for q, _ in samples])  # (n, 6) positions along the leg
+            points = self._tool_points(qs)
             # planned against a zone wider by brake_margin: room to slow down for a hand coming closer
             zone = c.near_hand_distance + c.brake_margin + self.hand_speed * c.hand_anticipation_s
             near = np.min(np.linalg.norm(points[:, :, None] - hands[None, None], axis=-1),
@@ -633,13 +634,13 @@ class HandoverController:
                 inside = np.flatnonzero(near)
                 first, last = int(inside[0]), int(inside[-1])
                 if first == 0 and near[:last + 1].all():  # leaves the zone: slow part first
-                    self._plan_limited(t, states[last + 1][0], split=False)
+                    self._plan_limited(t, qs[last + 1], split=False)
                     self._then, self._then_blend = goal, True
                     return
                 if last == n - 1 and near[first:].all() and first > 1:
                     # enters it: the fast part first, to rest at the zone's edge (no blend: the
                     # slow part must not start at the fast part's speed)
-                    self.traj.plan(t, q0, v0, a0, states[first - 1][0])
+                    self.traj.plan(t, q0, v0, a0, qs[first - 1])
                     self._then, self._then_blend = goal, False
                     return
             seg_near = near[1:] | near[:-1]
@@ -648,7 +649,7 @@ class HandoverController:
             if peak <= limit:
                 return
             # the fastest joint's share of its limit, scaled to bring the tool's peak to the limit
-            used = max(float(np.max(np.abs(v) / self.traj.max_velocity)) for _, v, _ in states)
+            used = float(np.max(np.abs(np.array([v for _, v in samples])) / self.traj.max_velocity))
             slow = float(np.clip(min(slow, used) * 0.97 * limit / peak, 0.02, 1.0))
 
     def _watch_speed(self, t: float) -> None:
