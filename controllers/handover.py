@@ -710,19 +710,21 @@ class HandoverController:
 
     def _guard(self, t: float) -> None:
         """Move away, up and out, from the surgeon's arm when it comes within ``guard_distance``
-        of the tool (the phase becomes ``retreat``, which waits while the arm stays close; what
-        follows is what follows a retreat)."""
+        of the tool (the phase becomes ``retreat``, which waits up to ``guard_wait`` while the
+        arm stays close; what follows is what follows a retreat)."""
         c, d = self.config, self.data
         nearest = self.clearance
         if nearest >= c.guard_distance:
             return
-        away = self._fromto[:3] - self._fromto[3:]
-        away[2] = 0.0  # out horizontally (the witness segment flips inside a penetration) ...
-        n = np.linalg.norm(away)
         tcp = d.site_xpos[self.arm.tcp_site]
-        if n < 1e-9 or nearest < 0:
+        # out horizontally, along the witness segment; it flips inside a penetration (and has no
+        # direction at a touch): then away from the palm ...
+        away = self._fromto[:3] - self._fromto[3:]
+        away[2] = 0.0
+        if nearest < 0 or away @ away < 1e-18:
             away = tcp - d.site_xpos[self.hand_site]
-            away[2], n = 0.0, np.linalg.norm(tcp[:2] - d.site_xpos[self.hand_site][:2])
+            away[2] = 0.0
+        n = np.linalg.norm(away)
         direction = np.array([0.0, 0.0, 1.0]) + (away / n if n > 1e-9 else 0.0)  # ... and up
         direction /= np.linalg.norm(direction)
         _, rot = self.ik.forward(self.traj.sample(t)[0])
