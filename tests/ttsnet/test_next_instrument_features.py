@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ttsnet.corpus import Corpus, requests_corpus
+from ttsnet.corpus import requests_corpus
 from ttsnet.next_instrument import (
     FeatureModel,
     NextInstrumentPredictor,
@@ -19,10 +19,6 @@ from ttsnet.next_instrument.features import COUNT_CAP, RECENT, n_features
 from ttsnet.next_instrument.ngram import RUN_CAP, NgramConfig
 
 TOOLS = ["scalpel", "forceps", "scissors", "needle"]
-
-
-def make_corpus(sequences, instruments=TOOLS) -> Corpus:
-    return requests_corpus(sequences, instruments)
 
 
 def counted_trials(n_subjects=4, n_trials=5, seed=0):
@@ -102,8 +98,8 @@ def test_one_instrument_or_bad_settings_of_the_feature_model():
 @pytest.fixture(scope="module")
 def mixed_robot() -> NextInstrumentPredictor:
     names = dict(enumerate(TOOLS, start=1))
-    return NextInstrumentPredictor.from_corpus(make_corpus(
-        {k: [names[i] for i in ids] for k, ids in counted_trials(5, 6, seed=2).items()}))
+    return NextInstrumentPredictor.from_corpus(requests_corpus(
+        {k: [names[i] for i in ids] for k, ids in counted_trials(5, 6, seed=2).items()}, TOOLS))
 
 
 def test_a_saved_mixed_robot_loads_with_the_same_probabilities(mixed_robot, tmp_path):

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ttsnet.corpus import Corpus, Event, requests_corpus
+from ttsnet.corpus import Event, requests_corpus
 from ttsnet.next_instrument import (
     COUNTS,
     NextInstrumentPredictor,
@@ -29,10 +29,6 @@ from ttsnet.next_instrument import (
 )
 
 TOOLS = ["scalpel", "forceps", "scissors", "needle"]
-
-
-def make_corpus(sequences, instruments=TOOLS) -> Corpus:
-    return requests_corpus(sequences, instruments)
 
 
 # ------------------------------------------------------------------------------------ n-grams
@@ -130,8 +126,8 @@ def test_one_training_subject_falls_back_to_the_default_model():
 @pytest.fixture(scope="module")
 def robot() -> NextInstrumentPredictor:
     names = {1: "scalpel", 2: "forceps", 3: "scissors", 4: "needle"}
-    return NextInstrumentPredictor.from_corpus(make_corpus(
-        {k: [names[i] for i in ids] for k, ids in grammar_trials().items()}))
+    return NextInstrumentPredictor.from_corpus(requests_corpus(
+        {k: [names[i] for i in ids] for k, ids in grammar_trials().items()}, TOOLS))
 
 
 def test_the_default_predictor_is_the_robot_model_and_follows_the_grammar(robot):
@@ -144,8 +140,8 @@ def test_the_default_predictor_is_the_robot_model_and_follows_the_grammar(robot)
 
 
 def test_an_unseen_history_and_a_never_requested_instrument_keep_finite_probabilities():
-    corpus = make_corpus({("A", 0): ["scalpel", "forceps"], ("B", 0): ["scalpel", "forceps"]},
-                         TOOLS + ["retractor"])
+    corpus = requests_corpus({("A", 0): ["scalpel", "forceps"], ("B", 0): ["scalpel", "forceps"]},
+                             TOOLS + ["retractor"])
     predictor = NextInstrumentPredictor.from_corpus(corpus)
     p = predictor.probability_vector(["needle", "needle"])
     assert p.sum() == pytest.approx(1.0) and np.all(p > 0)
@@ -162,7 +158,7 @@ def test_a_saved_robot_predictor_loads_with_the_same_probabilities(robot, tmp_pa
 def test_unknown_names_methods_and_misplaced_parameters_are_value_errors(robot):
     with pytest.raises(ValueError, match="unknown instrument name.*'clamp'"):
         robot.probabilities(["clamp"])
-    corpus = make_corpus({("A", 0): ["scalpel", "forceps"]})
+    corpus = requests_corpus({("A", 0): ["scalpel", "forceps"]}, TOOLS)
     with pytest.raises(ValueError, match="method must be one of"):
         NextInstrumentPredictor.from_corpus(corpus, method="lstm")
     with pytest.raises(ValueError, match="apply to method 'hmm' only"):
@@ -171,8 +167,8 @@ def test_unknown_names_methods_and_misplaced_parameters_are_value_errors(robot):
 
 def test_the_robot_is_at_least_as_good_as_the_count_table_on_a_random_grammar():
     names = {1: "scalpel", 2: "forceps", 3: "scissors", 4: "needle"}
-    corpus = make_corpus({k: [names[i] for i in ids]
-                          for k, ids in grammar_trials(5, 6, seed=3).items()})
+    corpus = requests_corpus({k: [names[i] for i in ids]
+                              for k, ids in grammar_trials(5, 6, seed=3).items()}, TOOLS)
     result = evaluate_next_instrument(corpus, methods=["counts", "robot"])
     robot, counts = result["methods"]["robot"], result["methods"]["counts"]
     assert robot["log_loss"] <= counts["log_loss"] and robot["top1"] >= counts["top1"]
@@ -180,7 +176,7 @@ def test_the_robot_is_at_least_as_good_as_the_count_table_on_a_random_grammar():
 
 
 def test_a_subject_without_requests_is_a_clear_error():
-    corpus = make_corpus({("A", 0): ["scalpel", "forceps"], ("B", 0): ["forceps", "scalpel"]})
+    corpus = requests_corpus({("A", 0): ["scalpel", "forceps"], ("B", 0): ["forceps", "scalpel"]}, TOOLS)
     corpus.events.append(Event("C", 0, 0, 10, "keep", None))
     with pytest.raises(ValueError, match="subject 'C' has no instrument requests"):
         check_requests(corpus)
