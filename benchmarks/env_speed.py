@@ -9,7 +9,12 @@ benchmark, not a policy) twice with the same seed, which gives the same episode:
 2. instrumented: timing every ``mujoco.mj_step`` inside the steps (the same physics sub-steps of
    the same run), every IK solve and every ruckig plan.
 The ratio env / physics says what the environment costs on top of the physics alone (target:
-at most 2), after a 20-step warm-up (numba loading its compiled kernels is a one-time cost). Then ``--render-frames`` frames at 640 x 480 are rendered offscreen from each camera.
+at most 2), after a 20-step warm-up (numba loading its compiled kernels is a one-time cost).
+The ratio is taken inside the instrumented run, its steps' wall time (less the timers' own
+cost per call, measured here) over the physics in them, so that both sides see the machine at
+the same moments: this machine's speed drifts by 10-30 % between runs a minute apart, which a
+plain run against a separate instrumented run would read as a change in the ratio. The pair is
+run ``--repeats`` times and the median ratio is reported with its range. Then ``--render-frames`` frames at 640 x 480 are rendered offscreen from each camera.
 Writes benchmarks/results/env_speed.{json,md}.
 """
 
@@ -55,6 +60,21 @@ def run_episode(env: ScrubNurseEnv, seed: int, options: dict) -> tuple[float, in
             return wall, steps, info
 
 
+def timer_overhead(n: int = 200_000) -> float:
+    """Seconds a :class:`Timer` adds to each call it wraps (its own clock reads and sums)."""
+    def noop():
+        return None
+    wrapped = Timer(noop)
+    t = time.perf_counter()
+    for _ in range(n):
+        noop()
+    bare = time.perf_counter() - t
+    t = time.perf_counter()
+    for _ in range(n):
+        wrapped()
+    return max(0.0, (time.perf_counter() - t - bare) / n)
+
+
 class Timer:
     """Wraps a callable, adding its wall time and call count."""
 
@@ -74,9 +94,10 @@ def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--episodes", type=int, default=1)
     ap.add_argument("--render-frames", type=int, default=40)
+    ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args(argv)
-    if args.episodes < 1 or args.render_frames < 1:
-        raise ValueError("--episodes and --render-frames must be >= 1")
+    if args.episodes < 1 or args.render_frames < 1 or args.repeats < 1:
+        raise ValueError("--episodes, --render-frames and --repeats must be >= 1")
     episodes = [(s, {"subject": f"S{1 + s % 12:02d}", "trial": 1 + s % 5})
                 for s in range(args.episodes)]
 
@@ -85,32 +106,41 @@ def main(argv: list[str]) -> int:
     obs, info = env.reset(seed=0, options=episodes[0][1])
     for _ in range(20):
         obs, _, _, _, info = env.step(oracle_action(env, obs, info))
-    plain_wall, plain_steps, summaries = 0.0, 0, []
-    for seed, options in episodes:
-        w, n, info = run_episode(env, seed, options)
-        plain_wall, plain_steps = plain_wall + w, plain_steps + n
-        summaries.append(info["episode_requests"])
-
     step_timer = Timer(mujoco.mj_step)
     solve_timer = Timer(ArmIK.solve)
     plan_timer = Timer(JointTrajectory.plan)
-    env_module.mujoco.mj_step = step_timer  # the module attribute the env's loop calls
-    ArmIK.solve = lambda self, *a, **k: solve_timer(self, *a, **k)
-    JointTrajectory.plan = lambda self, *a, **k: plan_timer(self, *a, **k)
-    try:
-        inst_wall, inst_steps = 0.0, 0
+    overhead = timer_overhead()
+    ratios, plain_walls, physics = [], [], []
+    for _ in range(args.repeats):
+        plain_wall, plain_steps, summaries = 0.0, 0, []
         for seed, options in episodes:
-            w, n, _ = run_episode(env, seed, options)
-            inst_wall, inst_steps = inst_wall + w, inst_steps + n
-    finally:
-        env_module.mujoco.mj_step = step_timer.fn
-        ArmIK.solve, JointTrajectory.plan = solve_timer.fn, plan_timer.fn
-    if inst_steps != plain_steps:
-        raise RuntimeError("the instrumented run differs from the plain one: not deterministic")
+            w, n, info = run_episode(env, seed, options)
+            plain_wall, plain_steps = plain_wall + w, plain_steps + n
+            summaries.append(info["episode_requests"])
+        before = step_timer.total, step_timer.calls, solve_timer.calls, plan_timer.calls
+        env_module.mujoco.mj_step = step_timer  # the module attribute the env's loop calls
+        ArmIK.solve = lambda self, *a, **k: solve_timer(self, *a, **k)
+        JointTrajectory.plan = lambda self, *a, **k: plan_timer(self, *a, **k)
+        try:
+            inst_wall, inst_steps = 0.0, 0
+            for seed, options in episodes:
+                w, n, _ = run_episode(env, seed, options)
+                inst_wall, inst_steps = inst_wall + w, inst_steps + n
+        finally:
+            env_module.mujoco.mj_step = step_timer.fn
+            ArmIK.solve, JointTrajectory.plan = solve_timer.fn, plan_timer.fn
+        if inst_steps != plain_steps:
+            raise RuntimeError("the instrumented run differs from the plain one: not deterministic")
+        plain_walls.append(plain_wall)
+        physics.append(step_timer.total - before[0])
+        calls = (step_timer.calls - before[1]) + (solve_timer.calls - before[2]) + (plan_timer.calls - before[3])
+        ratios.append((inst_wall - overhead * calls) / physics[-1])
     env.close()
+    middle = int(np.argsort(ratios)[len(ratios) // 2])  # the median pair (an actual run)
+    plain_wall, physics_s = plain_walls[middle], physics[middle]
+    env_s = ratios[middle] * physics_s  # that run's env steps, the timers' cost removed
 
-    delivered = sum(1 for reqs in summaries for r in reqs if r["delivered_step"] is not None)
-    physics_s = step_timer.total
+    delivered = args.repeats * sum(1 for reqs in summaries for r in reqs if r["delivered_step"] is not None)
     render = {}
     renv = ScrubNurseEnv(render_mode="rgb_array", width=640, height=480)
     renv.reset(seed=0, options=episodes[0][1])
@@ -129,10 +159,13 @@ def main(argv: list[str]) -> int:
         "env_steps": plain_steps,
         "substeps_per_step": env.frame_skip,
         "env_steps_per_s": plain_steps / plain_wall,
-        "env_ms_per_step": 1e3 * plain_wall / plain_steps,
+        "env_ms_per_step": 1e3 * env_s / inst_steps,
+        "plain_env_ms_per_step": 1e3 * plain_wall / plain_steps,
         "physics_ms_per_step": 1e3 * physics_s / inst_steps,
-        "mj_step_us": 1e6 * physics_s / step_timer.calls,
-        "env_over_physics": plain_wall / physics_s,
+        "mj_step_us": 1e6 * step_timer.total / step_timer.calls,
+        "env_over_physics": ratios[middle],
+        "timer_overhead_us": 1e6 * overhead,
+        "env_over_physics_runs": ratios,
         "real_time_factor": plain_steps * 0.05 / plain_wall,
         "render_fps_640x480": render,
         "handovers": delivered,
@@ -160,10 +193,12 @@ def main(argv: list[str]) -> int:
         f"{r['substeps_per_step']} physics steps of 2 ms each, oracle policy; {r['machine']}.", "",
         "| quantity | value |", "|---|---|",
         f"| env steps per second (no rendering) | {r['env_steps_per_s']:.0f} |",
-        f"| env time per step | {r['env_ms_per_step']:.3f} ms |",
+        f"| env time per step (plain run) | {r['plain_env_ms_per_step']:.3f} ms |",
+        f"| env time per step, instrumented run less the timers' cost | {r['env_ms_per_step']:.3f} ms |",
         f"| raw `mj_step` time per env step (same sub-steps) | {r['physics_ms_per_step']:.3f} ms "
         f"({r['mj_step_us']:.1f} us per `mj_step`) |",
-        f"| **env / physics** (target <= 2) | **{r['env_over_physics']:.2f}** |",
+        f"| **env / physics** (target <= 2), median of {len(ratios)} runs | "
+        f"**{r['env_over_physics']:.2f}** (range {min(ratios):.2f}-{max(ratios):.2f}) |",
         f"| faster than real time | {r['real_time_factor']:.0f}x |",
         *(f"| render fps 640x480, camera `{c}` | {fps:.1f} |" for c, fps in render.items()),
         f"| IK per handover | {r['ik_ms_per_handover']:.2f} ms ({r['ik_solves_per_handover']:.1f} "

@@ -9,10 +9,17 @@ a dwell, or a hold:
     -> to_handover (handle into the palm) -> present (following the hand) -> release (magnet off,
     the surgeon's hand holds it) -> retreat -> home -> idle
 
-and putting an instrument back (cancel, or a different instrument requested while one is held):
+and putting an instrument down (cancel, a different instrument requested while one is held, or
+``park``):
 
-    return (above its slot) -> place -> ungrasp (magnet off) -> lift -> (to_slot of the next
+    return (above where it goes) -> place -> ungrasp (magnet off) -> lift -> (to_slot of the next
     instrument | home)
+
+Where it goes (the cheap swap, issue 13 item 3): with spare spots (``spares``, on the spare tray
+beside the handover point), an instrument put down on the way to another one goes to whichever
+of its own slot and the free spare spots makes the shorter path on to the next instrument; a
+``park`` sets it on a spare spot; a cancel puts it back in its slot. Instruments are fetched from
+wherever they rest.
 
 Every transition taken when a leg ends is one row of :data:`TRANSITIONS` (from phase, condition,
 to phase, goal, effect, blended); the commands below only set the job and re-plan the leg in
@@ -28,6 +35,9 @@ Commands while busy (this is what the environment's actions map to):
 - ``present()``: present the held or fetched instrument (from ``staged`` at once).
 - ``cancel()``: a held instrument is put back, then home; empty-handed, straight home (after
   lifting clear of the tray when it was descending).
+- ``park(item)``: fetch ``item`` (or take the held one) and set it down on the free spare spot
+  nearest to the arm, then go home (the runner-up guess waits beside the hand). A fetch or stage
+  of another instrument meanwhile lets it be parked first; one of ``item`` takes it to the hand.
 - ``prepare(slot)``: pre-positioning. An empty-handed arm with no job (idle, going home, or
   already prepared) moves above ``slot`` and waits there (``prepare -> ready``), so that a
   fetch that follows starts close to the tray; anything else ignores it.
@@ -91,6 +101,9 @@ _HOLDS = (Phase.IDLE, Phase.READY, Phase.STAGED, Phase.PRESENT)
 # Empty-handed phases in which the separation guard moves the arm out of the surgeon's way.
 _YIELDING = (Phase.RELEASE, Phase.RETREAT, Phase.HOME, Phase.PREPARE, Phase.READY, Phase.IDLE,
              Phase.TO_SLOT)
+# Holding an instrument in these, it is put down when the leg ends: already on its way down, or
+# still grasping or lifting it clear of the tray (a put-down started there would drag it).
+_PUTTING_DOWN = (Phase.RETURN, Phase.PLACE, Phase.UNGRASP, Phase.GRASP, Phase.LIFT)
 # Phases in which the arm waits (for the surgeon or a command) rather than works.
 WAITING_PHASES = (Phase.IDLE, Phase.READY, Phase.STAGED)
 
@@ -211,6 +224,10 @@ class HandoverConfig:
     # ... and wider still by the hand's speed times this (s): a hand coming towards a moving tool
     # must find it slow already (speed and separation monitoring, as in ISO/TS 15066).
     hand_anticipation_s: float = 0.3
+    # a presentation does not chase a palm moving faster than near_hand_speed, unless it has not
+    # moved for this long (s; it is posed once a 50 ms cue frame); the palm's first move after
+    # such a pause is timed over this long
+    hand_still_s: float = 0.1
     speed_check_dt: float = 0.02  # s between the samples a planned leg is checked at
     blend_s: float = 0.08  # a blended leg hands over this long before it ends (0: always stop)
 
@@ -221,7 +238,7 @@ class HandoverConfig:
                      "max_replan_turn",
                      "retarget_distance", "stage_distance", "near_hand_distance", "retreat_height",
                      "guard_distance", "guard_step", "guard_wait",
-                     "near_hand_speed", "speed_check_dt"):
+                     "near_hand_speed", "speed_check_dt", "hand_still_s"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"HandoverConfig.{name} must be > 0, got {getattr(self, name)}")
         for name in ("pre_handover_height", "handover_clearance", "stage_height", "blend_s",
@@ -288,7 +305,14 @@ def _let_go(c: "HandoverController") -> None:
 
 
 def _dropped(c: "HandoverController") -> None:
+    if c.held is c._parking and c.held is c.job:  # a park is done
+        c.job = None
     c.held = None
+    c._parking = None
+
+
+def _parking(c: "HandoverController") -> bool:
+    return c.held is not None and c.held is c._parking
 
 
 # The whole phase machine: rows are tried in order for the leg that just ended.
@@ -298,6 +322,7 @@ TRANSITIONS: tuple[Transition, ...] = (
     # not there yet (servo lag, or the instrument moved): aim again
     Transition(Phase.DESCEND, _always, Phase.DESCEND, lambda c: c._solve(*c._grip_now(c.job))),
     Transition(Phase.GRASP, _always, Phase.LIFT, lambda c: c._lift_goal),
+    Transition(Phase.LIFT, _parking, Phase.RETURN, lambda c: c._return_goal(), blended=True),
     Transition(Phase.LIFT, _holding_job, Phase.TRANSIT, lambda c: c._stage_goal(), blended=True),
     # a different instrument was asked for meanwhile: put this one back
     Transition(Phase.LIFT, _holding_other, Phase.RETURN, lambda c: c._return_goal(), blended=True),
@@ -313,7 +338,7 @@ TRANSITIONS: tuple[Transition, ...] = (
     Transition(Phase.RETREAT, _always, Phase.HOME, lambda c: c.home_q, blended=True),
     Transition(Phase.HOME, _has_job, Phase.TO_SLOT, lambda c: c._above_slot(c.job)),
     Transition(Phase.HOME, _always, Phase.IDLE),
-    Transition(Phase.RETURN, _always, Phase.PLACE, lambda c: c._solve(*c.held.slot_grip)),
+    Transition(Phase.RETURN, _always, Phase.PLACE, lambda c: c._solve(*c._put_down)),
     Transition(Phase.PLACE, _always, Phase.UNGRASP, effect=_let_go),
     Transition(Phase.UNGRASP, _always, Phase.LIFT, lambda c: c._lift_goal, effect=_dropped),
 )
@@ -328,12 +353,17 @@ class HandoverController:
     servo set-points. ``handover_target`` (set by the caller) is where the handle should go: the
     surgeon's palm, in world coordinates. With ``hand_site`` (the palm's site in the room
     model) the controller also keeps the speed limit against the hand itself, and records the
-    peak tool speed near it (``max_speed_near_hand``, m/s).
+    peak tool speed near it (``max_speed_near_hand``, m/s). ``spares``: (S, 3) world positions
+    where an instrument's body may be set down (spare spots, at its resting height), with
+    ``items`` every instrument that could occupy one. ``shoulder``: the surgeon's shoulder
+    (world, m), from which a hand not yet at the handover point will reach it.
     """
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, arm: ArmBinding, ik: ArmIK,
                  trajectory: JointTrajectory, config: HandoverConfig = HandoverConfig(),
-                 hand_site: int | None = None, guard: tuple | None = None):
+                 hand_site: int | None = None, guard: tuple | None = None,
+                 spares: np.ndarray | None = None, items: tuple[Item, ...] = (),
+                 shoulder: np.ndarray | None = None):
         self.model, self.data, self.arm = model, data, arm
         self.ik, self.traj, self.config = ik, trajectory, config
         self.hand_site = hand_site
@@ -344,6 +374,11 @@ class HandoverController:
         self._guard_pairs = None if guard is None else \
             [(int(a), int(b)) for a in guard[0] for b in guard[1]]
         self._fromto = np.zeros(6)
+        self.shoulder = None if shoulder is None else np.asarray(shoulder, dtype=float).reshape(3)
+        self.spares = np.zeros((0, 3)) if spares is None else np.asarray(spares, dtype=float).reshape(-1, 3)
+        self._items = tuple(items)
+        if len(self.spares) and not self._items:
+            raise InputError("HandoverController: spare spots need the items that could occupy them")
         self.home_q = np.asarray(config.home_q, dtype=float)
         self.handover_target = np.zeros(3)
         # Set by the caller each step: the surgeon's open hand is held out, waiting (the staged
@@ -360,6 +395,8 @@ class HandoverController:
         self.job: Item | None = None  # the instrument to fetch (and stage or present)
         self.held: Item | None = None  # the instrument on the magnet
         self.present_wanted = False  # the job goes on to the hand (else it waits staged)
+        self._parking: Item | None = None  # this instrument goes to a spare spot when put down
+        self._put_down: tuple[np.ndarray, np.ndarray] | None = None  # grip pose it is put down at
         self._poised = False  # the staging goal is the poised pose (the hand was out)
         self._phase = Phase.IDLE
         self._dwell_end = 0.0
@@ -431,10 +468,11 @@ class HandoverController:
     def cancel(self, t: float) -> None:
         """Give up the current job: put a held instrument back, then go home."""
         self.job = None
+        self._parking = None
         self.present_wanted = False
         ph = self._phase
         if self.held is not None:
-            if ph not in (Phase.RETURN, Phase.PLACE, Phase.UNGRASP):
+            if ph not in _PUTTING_DOWN:
                 self._move(t, Phase.RETURN, self._return_goal())
         elif ph in (Phase.TO_SLOT, Phase.PREPARE, Phase.READY):
             self._move(t, Phase.HOME, self.home_q)
@@ -449,6 +487,22 @@ class HandoverController:
             return False
         if ph == Phase.IDLE or ph == Phase.HOME:
             self._move(t, Phase.PREPARE, self._above(near.slot_grip))
+        return True
+
+    def park(self, t: float, item: Item) -> bool:
+        """Set ``item`` down on the free spare spot nearest the arm; False (nothing changes) if
+        no spot is free or ``item`` is being presented or handed over."""
+        if self._free_spares(item) == [] or (item is self.held and self._phase in (
+                Phase.TO_HANDOVER, Phase.PRESENT)):
+            return False
+        self._parking = item
+        self.present_wanted = False
+        if item is self.held:
+            self.job = item
+            if self._phase not in _PUTTING_DOWN:
+                self._move(t, Phase.RETURN, self._return_goal())
+        elif item is not self.job:
+            self._new_job(t, item)
         return True
 
     def release(self, t: float) -> Item:
@@ -503,7 +557,7 @@ class HandoverController:
         self.job = item
         ph = self._phase
         if self.held is not None:
-            if ph not in (Phase.RETURN, Phase.PLACE, Phase.UNGRASP):
+            if ph not in _PUTTING_DOWN:
                 self._move(t, Phase.RETURN, self._return_goal())
         elif ph in (Phase.IDLE, Phase.HOME, Phase.TO_SLOT, Phase.PREPARE, Phase.READY):
             self._move(t, Phase.TO_SLOT, self._above_slot(item))
@@ -514,6 +568,8 @@ class HandoverController:
     def _resume(self, t: float, item: Item) -> None:
         """The job is ``item`` again; an instrument on its way back to its slot turns round."""
         self.job = item
+        if self._parking is item:
+            self._parking = None
         if item is self.held and self._phase in (Phase.RETURN, Phase.PLACE):
             self._move(t, Phase.LIFT, self._lift_goal)
 
@@ -584,12 +640,15 @@ class HandoverController:
         return False
 
     def _track_hand(self, palm: np.ndarray) -> None:
-        """The palm's speed (m/s) between the last two poses it was seen in."""
+        """The palm's speed (m/s) between the last two poses it was seen in; after a pause
+        longer than ``hand_still_s`` the move is taken over ``hand_still_s`` (a hand that starts
+        off is not read as slow because it rested before)."""
         if self._palm_last is not None and palm.tobytes() == self._palm_last[2]:
             return
         t = float(self.data.time)
         if self._palm_last is not None and t > self._palm_last[0]:
-            self.hand_speed = float(np.linalg.norm(palm - self._palm_last[1])) / (t - self._palm_last[0])
+            dt = min(t - self._palm_last[0], self.config.hand_still_s)
+            self.hand_speed = float(np.linalg.norm(palm - self._palm_last[1])) / dt
         self._palm_last = (t, palm.copy(), palm.tobytes())
 
     def _tool_points(self, qs: np.ndarray) -> np.ndarray:
@@ -752,7 +811,35 @@ class HandoverController:
         return self._above(self._grip_now(item))
 
     def _return_goal(self) -> np.ndarray:
-        return self._above(self.held.slot_grip)
+        self._put_down = self._put_down_pose()
+        return self._above(self._put_down)
+
+    def _spare_grip(self, item: Item, spot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The grip-site pose of ``item`` resting on spare ``spot`` as it rests in its slot."""
+        grip_pos, grip_rot = item.grip_in_body
+        slot_pos, slot_rot = item.slot_grip
+        body_rot = slot_rot @ grip_rot.T
+        return spot + body_rot @ grip_pos, slot_rot.copy()
+
+    def _free_spares(self, item: Item) -> list[int]:
+        """Spare spots with no instrument other than ``item`` on them (within 3 cm)."""
+        taken = [self.data.xpos[it.body] for it in self._items if it is not item]
+        return [s for s, spot in enumerate(self.spares)
+                if not taken or np.min(np.linalg.norm(np.asarray(taken)[:, :2] - spot[:2], axis=1)) > 0.03]
+
+    def _put_down_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """Where the held instrument goes: a spare spot when parking (the nearest free one); on
+        the way to another instrument, whichever of its slot and the free spare spots makes the
+        shorter path from the tool to there and on to that instrument; else its slot."""
+        item, tcp = self.held, self.data.site_xpos[self.arm.tcp_site]
+        spares = [self._spare_grip(item, self.spares[s]) for s in self._free_spares(item)]
+        if self._parking is item and spares:
+            return min(spares, key=lambda pose: np.linalg.norm(pose[0] - tcp))
+        if self.job is None or self.job is item or not spares:
+            return item.slot_grip
+        nxt = self._grip_now(self.job)[0]
+        return min([item.slot_grip] + spares,
+                   key=lambda pose: np.linalg.norm(pose[0] - tcp) + np.linalg.norm(nxt - pose[0]))
 
     def _grip_now(self, item: Item) -> tuple[np.ndarray, np.ndarray]:
         return (self.data.site_xpos[item.grip_site].copy(),
@@ -764,14 +851,21 @@ class HandoverController:
         From the arm's base towards the palm; with ``handle_across_palm`` and the hand's frame
         known, across the palm instead (perpendicular to the forearm, the instrument's body on
         the arm's side): the magnet then holds the instrument beside the hand, never above the
-        wrist and forearm, which follow the hand back after the take.
+        wrist and forearm, which follow the hand back after the take. A hand still farther than
+        ``near_hand_distance`` from ``palm`` (an instrument presented before the hand is there)
+        will arrive with the forearm pointing from the shoulder to ``palm``: that direction is
+        crossed instead of the forearm's present one (with ``shoulder`` known).
         """
         d = palm - self.arm.base_position
         d[2] = 0.0
         d /= max(np.linalg.norm(d), 1e-9)
         if not self.config.handle_across_palm or self.hand_site is None:
             return d
-        forearm = self.data.site_xmat[self.hand_site].reshape(3, 3)[:, 0].copy()
+        hand = self.data.site_xpos[self.hand_site]
+        if self.shoulder is not None and np.linalg.norm(hand - palm) > self.config.near_hand_distance:
+            forearm = palm - self.shoulder
+        else:
+            forearm = self.data.site_xmat[self.hand_site].reshape(3, 3)[:, 0].copy()
         forearm[2] = 0.0
         n = np.linalg.norm(forearm)
         if n < 0.3:  # the forearm points steeply up or down: no horizontal direction to cross
@@ -819,10 +913,17 @@ class HandoverController:
         self._presented_at = self.handover_target.copy()
 
     def _follow_hand(self, t: float) -> None:
-        """Track the palm while presenting: re-plan to it, staying in ``present``."""
-        if self._presented_at is None or np.linalg.norm(
-                self.handover_target - self._presented_at) <= self.config.retarget_distance:
+        """Track the palm while presenting: re-plan to it, staying in ``present``. A palm moving
+        faster than ``near_hand_speed`` (a hand still on its way) is not chased until it slows
+        down or has not moved for ``hand_still_s``."""
+        target = self.handover_target
+        if self._presented_at is None or np.linalg.norm(target - self._presented_at) <= self.config.retarget_distance:
             return
-        self._presented_at = self.handover_target.copy()
+        if self.hand_site is not None:
+            self._track_hand(self.data.site_xpos[self.hand_site])
+            if self.hand_speed > self.config.near_hand_speed and \
+                    t - self._palm_last[0] < self.config.hand_still_s:
+                return
+        self._presented_at = target.copy()
         self._plan_limited(t, self._tracking_goal())
         self._at_rest = False

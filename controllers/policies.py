@@ -17,7 +17,9 @@ out and no name has come, so a silent request is resolved the same way for all o
   p(g) >= ``present_now``, when the streaming TTSNet signals the request (p(give) >=
   ``threshold`` for ``confirm_frames``) and p(g) >= ``present_when``, or when the recognised
   name is g. A recognised name other than g, or a refusal, swaps: the named kind, else the next
-  guess. When TTSNet signals a request and g is too uncertain to present, it asks "which one?"
+  guess. With ``park_min`` set, before staging g it parks the runner-up guess r on the spare tray
+  beside the hand when p(r) >= ``park_min`` and r is not there yet, so that a swap to r is short
+  (``proactive-park``). When TTSNet signals a request and g is too uncertain to present, it asks "which one?"
   at once rather than waiting for the hand. Ablations: ``stage-only`` (no TTSNet),
   ``what-only`` (stages, presents only on the name), ``when-only`` (no next-instrument model:
   hovers above the tray, asks when TTSNet signals).
@@ -37,7 +39,7 @@ from typing import Protocol, Sequence
 
 import numpy as np
 
-from controllers.actions import ASK, CANCEL, NOOP, PREPARE, PRESENT, fetch, stage
+from controllers.actions import ASK, CANCEL, NOOP, PREPARE, PRESENT, fetch, park, stage
 from controllers.handover import PHASE_NAMES
 from ttsnet.errors import ConfigError, InputError
 
@@ -244,9 +246,14 @@ class ProactiveConfig:
     confirm_frames: int = 2  # consecutive frames at or above the threshold
     sensor_timeout_s: float = 1.0  # all cues missing this long: p(give) is not trusted
     rate_hz: float = 20.0
+    # Park the runner-up guess r beside the hand before staging the top guess when a swap to r
+    # is at least this likely. Off by default (inf): the park delays staging the top guess by a
+    # pick and place (about 3.8 s), and on 12 held-out subjects with park_min 0.2 that cost more
+    # than the shorter swaps saved (the ablation ``proactive-park`` of the efficiency benchmark).
+    park_min: float = float("inf")
 
     def __post_init__(self):
-        for name in ("present_now", "present_when", "threshold"):
+        for name in ("present_now", "present_when", "threshold", "park_min"):
             if not 0.0 <= getattr(self, name) <= 1.0 and getattr(self, name) != float("inf"):
                 raise ConfigError(f"ProactiveConfig.{name} must lie in [0, 1] (or inf: never), "
                                   f"got {getattr(self, name)!r}")
@@ -300,19 +307,44 @@ class ProactivePolicy:
         self._excluded: set[int] = set()  # kinds refused for this request
         self._above = 0
         self._asked_early = False
+        self._park_kind = 0  # kind id being parked on the spare tray for this request
+        self._park_decided = False
+        self._runner_up = (0, 0.0)  # (kind id, probability) of the second guess
 
     def _guess(self, obs: dict) -> tuple[int, float]:
         """Most likely next kind id (1-based) on the tray and not refused, and its probability
-        among those (renormalised)."""
+        among those (renormalised); the runner-up goes to ``_runner_up``."""
         p = np.asarray(self.what.probability_vector(self._history.names), dtype=float)
         allowed = np.asarray(obs["tray"]) > 0
         allowed[[k - 1 for k in self._excluded]] = False
+        self._runner_up = (0, 0.0)
         if not allowed.any():
             return 0, 0.0
         p = np.where(allowed, p, 0.0)
-        kind = int(np.argmax(p))
+        p = p / p.sum() if p.sum() > 0 else p
+        order = np.argsort(-p, kind="stable")
+        kind = int(order[0])
         self.predicted = self.instruments[kind]
-        return kind + 1, float(p[kind] / p.sum()) if p.sum() > 0 else 0.0
+        if allowed.sum() > 1:
+            self._runner_up = (int(order[1]) + 1, float(p[order[1]]))
+        return kind + 1, float(p[kind])
+
+    def _parking(self, obs: dict) -> bool:
+        """Decide once per request whether to park the runner-up first; True while it is
+        being parked (the top guess waits)."""
+        spare = np.asarray(obs.get("spare", ()))
+        if not self._park_decided:
+            self._park_decided = True
+            kind, p = self._runner_up
+            if kind and p >= self.config.park_min and kind not in spare and (spare == 0).any():
+                self._park_kind = kind
+        kind = self._park_kind
+        carried = kind in (obs["held"], obs["target"])
+        if not kind or self._presented or kind in spare or (
+                not carried and (obs["tray"][kind - 1] == 0 or not (spare == 0).any())):
+            self._park_kind = 0
+            return False
+        return True
 
     def act(self, obs: dict, info: dict) -> int:
         c, k = self.config, len(self.instruments)
@@ -357,6 +389,9 @@ class ProactivePolicy:
             if obs["phase"] in _FREE and not obs["held"]:
                 return PREPARE
             return NOOP
+        if self._parking(obs):
+            kind = self._park_kind
+            return NOOP if kind in (obs["target"], obs["held"]) else park(kind - 1, k)
         return drive(obs, self._target, k, self._presented)
 
 

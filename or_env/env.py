@@ -7,7 +7,7 @@ and ``or_env.channels.RATE_HZ``; a corpus at another rate is rejected). The surg
 rules (requests, waiting, refusals) are those of :mod:`or_env.timeline`; the arm's motion is
 :mod:`controllers.handover`'s state machine. See docs/ENVIRONMENT.md for the full description.
 
-Actions, ``Discrete(FETCH0 + 2 K)`` for the K instrument kinds in ``env.instruments``
+Actions, ``Discrete(FETCH0 + 3 K)`` for the K instrument kinds in ``env.instruments``
 (``controllers.actions``):
     0 noop: carry on with the current command;
     1 cancel: put a held instrument back into its slot, then go home;
@@ -23,7 +23,12 @@ Actions, ``Discrete(FETCH0 + 2 K)`` for the K instrument kinds in ``env.instrume
       re-plans to that slot when the arm is empty-handed, and puts the held instrument back first
       when it holds one. A kind with no instrument left on the tray is ignored (``info["ignored"]``);
     FETCH0 + K + j stage ``instruments[j]``: fetch it and hold it at the staging pose near the
-      handover point, out of the surgeon's way (phase ``staged``), until a present.
+      handover point, out of the surgeon's way (phase ``staged``), until a present;
+    FETCH0 + 2K + j park ``instruments[j]``: set it down on a free spot of the spare tray beside
+      the handover point (the held one, else one from the Mayo tray), then go home; ignored when
+      no spot is free (``info["ignored"]``). An instrument put down on the way to another one
+      goes to whichever of its slot and a free spare spot is on the shorter path (the cheap
+      swap); every fetch takes the instrument of that kind nearest to the arm.
 Observation (``Dict``), nothing from the ground truth:
     cues (W x M float32): the latest W cue frames as the sensors gave them, oldest first, with
       dropouts (NaN) and the frames before the trial's start set to 0 (values clipped to each
@@ -38,7 +43,8 @@ Observation (``Dict``), nothing from the ground truth:
     target (Discrete K + 1): the kind being fetched or presented (0 = none);
     held (Discrete K + 1): the kind on the magnet (0 = none);
     in_hand (Discrete K + 1): the kind in the surgeon's hand (0 = none);
-    tray (K int64): instruments of each kind resting in the tray;
+    tray (K int64): instruments of each kind resting on a tray (the Mayo tray or a spare spot);
+    spare (S, MultiDiscrete K + 1): the kind id on each of the S spare spots (0 = free);
     heard (2 int64): the speech recogniser's output (:mod:`or_env.speech`), ``[kind id of the
       latest recognised name (0 = none yet), names recognised so far]``. A name is recognised
       only when the surgeon said one (or answered "which one?"), ``SpeechConfig.latency_s`` after
@@ -175,7 +181,8 @@ class ScrubNurseEnv(gym.Env):
         self.controller = HandoverController(
             self.model, self.data, self.room.arm, ArmIK(load_arm(), "tcp", config.ik),
             JointTrajectory(UR5E_LIMITS, config.motion), config.handover,
-            hand_site=self.room.surgeon.palm_site, guard=self.room.guard_geoms)
+            hand_site=self.room.surgeon.palm_site, guard=self.room.guard_geoms,
+            spares=self.room.spares, items=self.room.items, shoulder=self.room.surgeon.shoulder)
         self._corpus = None if corpus is None else self._load_corpus(corpus)
         self._surgeon = SyntheticSurgeon(config.surgeon)
         self._channels = list(self._corpus.channels) if self._corpus else list(CHANNEL_NAMES)
@@ -211,6 +218,7 @@ class ScrubNurseEnv(gym.Env):
             "held": spaces.Discrete(k + 1),
             "in_hand": spaces.Discrete(k + 1),
             "tray": spaces.Box(0, len(self.room.items), (k,), np.int64),
+            "spare": spaces.MultiDiscrete([k + 1] * len(self.room.spares)),
             "heard": spaces.Box(np.zeros(2, np.int64), np.array([k, big], np.int64), (2,), np.int64),
             "hand_out": spaces.Discrete(2),
         })
@@ -310,6 +318,7 @@ class ScrubNurseEnv(gym.Env):
         mujoco.mj_resetData(self.model, self.data)
         self.data.eq_active[:] = 0
         self.tray.reset()
+        self._spare_key = None  # what obs["spare"] was last read for (see _spares)
         self.figure.reset()
         self.controller.reset(0.0)
         self.in_hand = None  # Item in the surgeon's hand
@@ -331,11 +340,12 @@ class ScrubNurseEnv(gym.Env):
         if a.shape != () or not np.issubdtype(a.dtype, np.integer) or isinstance(action, bool):
             raise InputError(f"action must be one integer in [0, {self.action_space.n}) "
                              f"(0 noop, 1 cancel, 2 prepare, 3 ask, 4 present, {FETCH0}+j fetch and "
-                             f"{FETCH0}+K+j stage instruments[j]), got {action!r}")
+                             f"{FETCH0}+K+j stage, {FETCH0}+2K+j park instruments[j]), got {action!r}")
         if not 0 <= int(a) < self.action_space.n:
             raise InputError(f"action {int(a)} out of range [0, {self.action_space.n}): 0 noop, "
                              f"1 cancel, 2 prepare, 3 ask, 4 present, {FETCH0}+j fetch and "
-                             f"{FETCH0 + len(self.instruments)}+j stage {list(self.instruments)}")
+                             f"{FETCH0 + len(self.instruments)}+j stage, "
+                             f"{FETCH0 + 2 * len(self.instruments)}+j park {list(self.instruments)}")
         return int(a)
 
     def _apply(self, action: int, t: float) -> None:
@@ -354,15 +364,20 @@ class ScrubNurseEnv(gym.Env):
             if not ctl.present(t):
                 self._ignored = "present needs an instrument held or being fetched"
         elif action >= FETCH0:
-            # FETCH0 + j fetches kind j, FETCH0 + K + j stages it (controllers.actions)
-            j, present = (action - FETCH0) % len(self.instruments), action - FETCH0 < len(self.instruments)
+            # FETCH0 + j fetches kind j, FETCH0 + K + j stages it, FETCH0 + 2K + j parks it
+            # (controllers.actions)
+            mode, j = divmod(action - FETCH0, len(self.instruments))
             kind = self.instruments[j]
             current = ctl.held or ctl.job
-            item = current if current is not None and current.kind == kind else self.tray.available(kind)
+            item = current if current is not None and current.kind == kind else self.tray.available(
+                kind, self.data, self.data.site_xpos[self.room.arm.tcp_site])
             if item is None:
                 self._ignored = f"no {kind} left on the tray"
-                return
-            (ctl.fetch if present else ctl.stage)(t, item)
+            elif mode == 2:
+                if not ctl.park(t, item):
+                    self._ignored = f"park {kind}: no spare spot free, or it is being handed over"
+            else:
+                (ctl.fetch if mode == 0 else ctl.stage)(t, item)
 
     def _show_frame(self) -> np.ndarray:
         tl = self._timeline
@@ -408,10 +423,7 @@ class ScrubNurseEnv(gym.Env):
         action = self._check_action(action)
         ctl, tl, cfg = self.controller, self._timeline, self.config
         self._apply(action, self.data.time)
-        target = self.data.site_xpos[self.room.surgeon.palm_site]
-        lo, hi = self._box
-        ctl.handover_target = target.copy() if np.all((target >= lo) & (target <= hi)) \
-            else self._nominal.copy()
+        ctl.handover_target = self._handover_target()
         ctl.hand_out = self._hand_out()
         for _ in range(self.frame_skip):
             ctl.control(self.data.time)
@@ -468,9 +480,25 @@ class ScrubNurseEnv(gym.Env):
             "held": self._id(ctl.held),
             "in_hand": self._id(self.in_hand),
             "tray": np.array([self.tray.count(kd) for kd in self.instruments], np.int64),
+            "spare": self._spares(),
             "heard": self.speech.heard,
             "hand_out": int(self._hand_out()),
         }
+
+    def _spares(self) -> np.ndarray:
+        """obs["spare"]. An instrument lands on or leaves a spare spot only with a phase change
+        of the arm or a change of where the tray's instruments are: read again only then."""
+        key = (len(self.controller.log), tuple(self.tray.where))
+        if key != self._spare_key:
+            self._spare_key = key
+            self._spare_obs = np.array([self._id(it) for it in self.tray.on_spares(self.data)], np.int64)
+        return self._spare_obs.copy()
+
+    def _handover_target(self) -> np.ndarray:
+        """Where the handle goes: the palm inside the handover box, else the nominal point."""
+        palm = self.data.site_xpos[self.room.surgeon.palm_site]
+        lo, hi = self._box
+        return palm.copy() if np.all((palm >= lo) & (palm <= hi)) else self._nominal.copy()
 
     def _hand_out(self) -> bool:
         """The surgeon's open hand is held out in the handover box (what the robot's camera sees)."""

@@ -138,6 +138,10 @@ class Room:
         self.item_dof = np.array([m.jnt_dofadr[m.body_jntadr[it.body]] for it in items])
         self.slot_qpos = np.stack([m.qpos0[a:a + 7] for a in self.item_qpos])
         self.basin_drop = data.site_xpos[_id(m, obj.mjOBJ_SITE, "basin_drop")].copy()
+        # spare spots (sites spare_0, spare_1, ...): instrument body origins at rest, world (m)
+        spare_sites = sorted((m.site(i).name for i in range(m.nsite) if m.site(i).name.startswith("spare_")),
+                             key=lambda n: int(n.split("_")[1]) if n.split("_")[1].isdigit() else n)
+        self.spares = np.array([data.site_xpos[_id(m, obj.mjOBJ_SITE, n)] for n in spare_sites]).reshape(-1, 3)
         up = _id(m, obj.mjOBJ_BODY, "surgeon_upperarm")
         head = _id(m, obj.mjOBJ_BODY, "surgeon_head")
         hand = _id(m, obj.mjOBJ_BODY, "surgeon_hand")
@@ -206,6 +210,7 @@ class Tray:
     def __init__(self, room: Room):
         self.room = room
         self.where = [TRAY] * len(room.items)
+        self._bodies = np.array([it.body for it in room.items])
 
     def reset(self) -> None:
         self.where = [TRAY] * len(self.room.items)
@@ -213,12 +218,23 @@ class Tray:
     def index(self, item: Item) -> int:
         return self.room.items.index(item)
 
-    def available(self, kind: str) -> Item | None:
-        """The first instrument of ``kind`` resting on the tray, or None."""
-        for it, w in zip(self.room.items, self.where):
-            if it.kind == kind and w == TRAY:
-                return it
-        return None
+    def available(self, kind: str, data: mujoco.MjData | None = None,
+                  near: np.ndarray | None = None) -> Item | None:
+        """An instrument of ``kind`` resting on a tray (the Mayo tray or a spare spot), or None:
+        the one nearest to ``near`` (world, m; with ``data``), else the first."""
+        resting = [it for it, w in zip(self.room.items, self.where) if it.kind == kind and w == TRAY]
+        if not resting or data is None or near is None:
+            return resting[0] if resting else None
+        return min(resting, key=lambda it: float(np.linalg.norm(data.xpos[it.body] - near)))
+
+    def on_spares(self, data: mujoco.MjData) -> list[Item | None]:
+        """The instrument resting on each spare spot (within 3 cm of it), or None."""
+        if not len(self.room.spares):
+            return []
+        gap = np.linalg.norm(data.xpos[self._bodies, None, :2] - self.room.spares[None, :, :2], axis=-1)
+        on = (gap <= 0.03) & (np.asarray(self.where) == TRAY)[:, None]  # (items, spots)
+        return [self.room.items[int(np.argmax(on[:, s]))] if on[:, s].any() else None
+                for s in range(on.shape[1])]
 
     def count(self, kind: str) -> int:
         return sum(1 for it, w in zip(self.room.items, self.where) if it.kind == kind and w == TRAY)
@@ -229,7 +245,7 @@ class Tray:
         self.where[self.index(item)] = where
 
     def sync_robot(self, held: Item | None) -> None:
-        """Record what the magnet holds; an instrument no longer held went back to its slot."""
+        """Record what the magnet holds; an instrument no longer held was set down on a tray."""
         for i, (it, w) in enumerate(zip(self.room.items, self.where)):
             if it is held:
                 self.where[i] = ROBOT

@@ -40,7 +40,7 @@ from ttsnet.baselines.snn_png import snn_png_method
 from ttsnet.corpus import Corpus
 from ttsnet.encoding import prefix_length
 from ttsnet.filters import LEAD_FRAMES
-from ttsnet.heads import HEADS
+from ttsnet.heads import FUSIONS, HEADS
 from ttsnet.model import PAPER_PARAMS, TTSNetClassifier
 from ttsnet.preprocess import make_preprocessor
 from ttsnet.errors import ConfigError, InputError
@@ -65,6 +65,7 @@ class EvalConfig:
     quick: bool = False
     reading: str = "issue11"  # "paper": this project's earlier reading (PAPER_PARAMS)
     head: str = "nystroem"  # TTSNet's decision head (ttsnet.heads), issue11 reading
+    fusion: str = "feature"  # the networks' fusion (paper section V.A): "feature" or "decision"
     # candidate numbers of networks the inner folds choose from; None: half and all n_features
     feature_counts: tuple[int, ...] | None = None
     # candidate NHNF bin counts the inner folds choose from: with 250 neurons and contiguous
@@ -93,7 +94,8 @@ class EvalConfig:
             params.update(PAPER_PARAMS)
         else:
             counts = self.feature_counts or (max(1, (self.n_features + 1) // 2), self.n_features)
-            params.update(head=self.head, lead_in=LEAD_FRAMES, feature_counts=tuple(counts),
+            params.update(head=self.head, fusion=self.fusion, lead_in=LEAD_FRAMES,
+                          feature_counts=tuple(counts),
                           bin_counts=tuple(self.bin_counts))
         params["kernels"] = tuple(self.kernels)
         return params
@@ -119,6 +121,11 @@ class EvalConfig:
             raise ConfigError(f"reading must be one of {READINGS}, got {self.reading!r}")
         if self.head not in HEADS:
             raise ConfigError(f"head must be one of {HEADS}, got {self.head!r}")
+        if self.fusion not in FUSIONS:
+            raise ConfigError(f"fusion must be one of {FUSIONS}, got {self.fusion!r}")
+        if self.reading == "paper" and self.fusion != "feature":
+            raise ConfigError("fusion='decision' needs the default reading (the paper reading's "
+                              "head fuses features only)")
         if self.feature_counts is not None and not all(
                 1 <= int(c) <= self.n_features for c in self.feature_counts):
             raise ConfigError(f"feature_counts must lie in [1, n_features={self.n_features}], "

@@ -20,6 +20,10 @@ on that fraction's prefixes (issue 11, defect 5). The candidate with the best me
 the objective fractions wins, each fraction's F1 taken at that fraction's best threshold on the
 pooled out-of-fold scores. Prediction uses the winner's K inner heads as an ensemble
 (:class:`InnerEnsemble`) with those thresholds: the same rule as in selection.
+
+Fusion of the networks (paper section V.A), by the view's ``"fusion"``: ``"feature"`` (default)
+is one head on the concatenated descriptors of all networks; ``"decision"`` is one head per
+network on its own block of columns, the score their mean (:class:`DecisionFusion`).
 """
 
 from __future__ import annotations
@@ -33,7 +37,7 @@ from sklearn.kernel_approximation import Nystroem
 from threadpoolctl import threadpool_limits
 from sklearn.linear_model import RidgeClassifier
 from sklearn.model_selection import GroupKFold, StratifiedKFold
-from sklearn.pipeline import Pipeline, make_pipeline
+from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 from sklearn.svm import SVC
 
@@ -41,6 +45,7 @@ from ttsnet.errors import InputError
 from ttsnet.thresholds import best_threshold, f1_at
 
 HEADS = ("nystroem", "linear", "rbf-svm")
+FUSIONS = ("feature", "decision")
 N_COMPONENTS = 150  # Nystroem landmarks: enough for ~100-dimensional descriptors, still cheap
 # grids: C is a scale (log-spaced); gamma is relative to the descriptor width d (gamma = g / d,
 # scikit-learn's "scale" for standardised features is g = 1). The Nystroem head fixes g = 0.3, a
@@ -54,11 +59,16 @@ GRIDS: dict[str, list[dict[str, Any]]] = {
 
 
 def build_head(name: str, params: dict[str, Any], n_columns: int, n_rows: int,
-               random_state: int) -> Pipeline:
+               random_state: int, n_blocks: int = 1):
     """An unfitted head for ``n_rows`` x ``n_columns`` descriptors; class weights balanced
-    (keep and give count alike in the fit; the threshold then sets the operating point)."""
+    (keep and give count alike in the fit; the threshold then sets the operating point).
+    ``n_blocks`` > 1: decision-level fusion over that many equal blocks of columns (one per
+    network), each with its own head of this kind."""
     if name not in HEADS:
         raise InputError(f"head must be one of {HEADS}, got {name!r}")
+    if n_blocks > 1:
+        return DecisionFusion(partial(build_head, name, random_state=random_state), params,
+                              n_columns, n_rows, n_blocks)
     if name == "linear":
         return make_pipeline(StandardScaler(), RidgeClassifier(alpha=1.0 / params["C"],
                                                                class_weight="balanced"))
@@ -70,6 +80,37 @@ def build_head(name: str, params: dict[str, Any], n_columns: int, n_rows: int,
                          Nystroem(gamma=gamma, n_components=min(N_COMPONENTS, n_rows),
                                   random_state=random_state),
                          RidgeClassifier(alpha=1.0 / params["C"], class_weight="balanced"))
+
+
+class DecisionFusion:
+    """Decision-level fusion: one head per block of ``n_columns // n_blocks`` columns (a
+    network's descriptor), the give score the mean of the blocks' scores (soft voting; the
+    inner folds' threshold then sets the operating point on that scale)."""
+
+    def __init__(self, build: Callable, params: dict[str, Any], n_columns: int, n_rows: int,
+                 n_blocks: int):
+        if n_blocks < 1 or n_columns % n_blocks:
+            raise InputError(f"decision fusion: {n_columns} columns do not split into "
+                             f"{n_blocks} equal blocks")
+        width = n_columns // n_blocks
+        self.blocks = [slice(b * width, (b + 1) * width) for b in range(n_blocks)]
+        self.heads = [build(params, width, n_rows) for _ in self.blocks]
+
+    def fit(self, X: np.ndarray, y: np.ndarray) -> "DecisionFusion":
+        for head, block in zip(self.heads, self.blocks):
+            head.fit(X[:, block], y)
+        return self
+
+    def decision_function(self, X: np.ndarray) -> np.ndarray:
+        return np.mean([score(h, X[:, b]) for h, b in zip(self.heads, self.blocks)], axis=0)
+
+
+def _blocks(view: dict) -> int:
+    """Heads per candidate: one per network under decision-level fusion, else one."""
+    fusion = view.get("fusion", "feature")
+    if fusion not in FUSIONS:
+        raise InputError(f"fusion must be one of {FUSIONS}, got {fusion!r}")
+    return int(view["n_networks"]) if fusion == "decision" else 1
 
 
 @dataclass
@@ -97,7 +138,8 @@ def inner_splits(labels: np.ndarray, groups: np.ndarray | None, n_splits: int,
     return list(StratifiedKFold(k, shuffle=True, random_state=random_state).split(np.zeros(n), labels))
 
 
-Builder = Callable[[dict, int, int], Any]  # (params, n_columns, n_rows) -> unfitted estimator
+# (params, n_columns, n_rows) -> unfitted estimator; under decision fusion also n_blocks=
+Builder = Callable[..., Any]
 
 
 def head_builder(name: str, random_state: int) -> Builder:
@@ -148,13 +190,15 @@ def select_head(build: Builder, grid: Sequence[dict], views: Sequence[View], lab
         return _select(build, grid, views, labels, splits, objective_taus, layouts)
 
 
-def _fit_fold(build, params, layout, descriptors, labels, train) -> dict[float, Any]:
+def _fit_fold(build, params, layout, descriptors, labels, train, n_blocks: int = 1) -> dict[float, Any]:
     taus = sorted(descriptors)
+    fused = {} if n_blocks == 1 else {"n_blocks": n_blocks}  # a builder without fusion needs none
     if layout == "per-tau":
-        return {t: build(params, descriptors[t].shape[1], train.size).fit(descriptors[t][train], labels[train])
-                for t in taus}
+        return {t: build(params, descriptors[t].shape[1], train.size, **fused).fit(
+            descriptors[t][train], labels[train]) for t in taus}
     rows = np.concatenate([descriptors[t][train] for t in taus])
-    model = build(params, rows.shape[1], rows.shape[0]).fit(rows, np.tile(labels[train], len(taus)))
+    model = build(params, rows.shape[1], rows.shape[0], **fused).fit(
+        rows, np.tile(labels[train], len(taus)))
     return {t: model for t in taus}
 
 
@@ -170,7 +214,8 @@ def _select(build, grid, views, labels, splits, objective_taus, layouts):
                 oof = {t: np.zeros(labels.shape[0]) for t in taus}
                 models = []
                 for train, test in splits:
-                    models.append(_fit_fold(build, params, layout, descriptors, labels, train))
+                    models.append(_fit_fold(build, params, layout, descriptors, labels, train,
+                                            _blocks(view)))
                     for t in taus:
                         oof[t][test] = score(models[-1][t], descriptors[t][test])
                 thresholds = {t: best_threshold(oof[t], labels)[0] for t in taus}
@@ -190,7 +235,7 @@ def refit_ensemble(build: Builder, choice: HeadChoice, descriptors: dict[float, 
     splits = inner_splits(labels, groups, n_splits, random_state)
     with threadpool_limits(1):
         return InnerEnsemble([_fit_fold(build, choice.params, choice.view["layout"], descriptors,
-                                        labels, train) for train, _ in splits])
+                                        labels, train, _blocks(choice.view)) for train, _ in splits])
 
 
 def nearest(by_tau: dict, tau: float) -> float:

@@ -52,7 +52,8 @@ from ttsnet import filters
 from ttsnet.classifiers import CLASSIFIERS, best_params, fit_classifier
 from ttsnet.encoding import MAPPINGS, encode, frames_that_fit, level_neurons, prefix_length
 from ttsnet.errors import InputError
-from ttsnet.heads import GRIDS, HEADS, HeadChoice, head_builder, refit_ensemble, select_head, threshold_for
+from ttsnet.heads import FUSIONS, GRIDS, HEADS, HeadChoice, head_builder, refit_ensemble, select_head, \
+    threshold_for
 from ttsnet.nhnf import AXES, NORMS, nhnf
 from ttsnet.quantize import PercentileQuantizer
 from ttsnet.report import jsonable
@@ -86,6 +87,9 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         nhnf_norm: "window" (eq. (8): spikes per ms of the window) or "total".
         mapping: level-to-neuron mapping, "contiguous" or "random" (:mod:`ttsnet.encoding`).
         head: decision head, one of :data:`ttsnet.heads.HEADS` or "paper".
+        fusion: how the networks are combined (paper section V.A): "feature" (one head on the
+            concatenated descriptors) or "decision" (one head per network, their scores
+            averaged; not with ``head="paper"``).
         classifier: base classifier of ``head="paper"``, one of :data:`ttsnet.classifiers.CLASSIFIERS`.
         kernels: (excitatory, inhibitory) Izhikevich kernels (Table 1); RS-LTS, the pair the paper
             uses for Figs. 14 and 15.
@@ -118,6 +122,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         "nhnf_norm": [StrOptions(set(NORMS))],
         "mapping": [StrOptions(set(MAPPINGS))],
         "head": [StrOptions(set(HEADS) | {"paper"})],
+        "fusion": [StrOptions(set(FUSIONS))],
         "classifier": [StrOptions(set(CLASSIFIERS))],
         "kernels": [tuple, list],
         "n_presentations": [Interval(Integral, 1, None, closed="left")],
@@ -140,7 +145,8 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
     def __init__(self, n_features: int = 10, n_levels: int = 40, neurons_per_level: int = 5,
                  n_bins: int = 10, bin_counts: Sequence[int] | None = None,
                  nhnf_axis: str = "neuron", nhnf_norm: str = "window",
-                 mapping: str = "contiguous", head: str = "nystroem", classifier: str = "svm",
+                 mapping: str = "contiguous", head: str = "nystroem", fusion: str = "feature",
+                 classifier: str = "svm",
                  kernels: tuple[str, str] = ("RS", "LTS"), n_presentations: int = 3600,
                  t_ms: int = 250, partial_mode: str = "prefix",
                  train_taus: Sequence[float] | None = DEFAULT_TRAIN_TAUS,
@@ -159,6 +165,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         self.nhnf_norm = nhnf_norm
         self.mapping = mapping
         self.head = head
+        self.fusion = fusion
         self.classifier = classifier
         self.kernels = kernels
         self.n_presentations = n_presentations
@@ -185,6 +192,9 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
     def fit(self, X: Sequence[np.ndarray], y, groups=None) -> "TTSNetClassifier":
         """Select features, train the SNN group with STDP, choose and fit the head.
         ``groups``: subject id of each event (inner folds hold out whole subjects)."""
+        if self.head == "paper" and self.fusion != "feature":
+            raise InputError(f"fusion={self.fusion!r} needs one of the heads {HEADS}; "
+                             "head='paper' fuses features only")
         taus = self._train_taus()
         for tau in list(taus) + [float(t) for t in self.objective_taus] + list(self.selection_taus or ()):
             prefix_length(1, float(tau))
@@ -259,7 +269,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         for n_bins in sorted({int(b) for b in (self.bin_counts or (self.n_bins,))}):
             descriptors = self._descriptors_of(responses, n_bins)
             for c in counts:
-                views.append(({"n_bins": n_bins, "n_networks": c},
+                views.append(({"n_bins": n_bins, "n_networks": c, "fusion": self.fusion},
                               {t: d[:, : c * n_bins] for t, d in descriptors.items()}))
         return views
 
@@ -493,6 +503,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
             model.quantizer_.n_features_in_ = head["low"].shape[0]
             model.groups_ = list(head["groups"])
             descriptors, labels = head["descriptors"], head["labels"]
+            event_groups = head["groups_of_events"] if "groups_of_events" in head.files else None
         model.networks_ = [SpikingNetwork.load(directory / f"network_{j:02d}.npz")
                            for j in range(len(model.feature_specs_))] if model.use_network else []
         model.training_logs_ = []
@@ -511,7 +522,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
             taus = model._train_taus()
             n = descriptors.shape[0] // len(taus)
             per_tau = {t: descriptors[k * n:(k + 1) * n] for k, t in enumerate(taus)}
-            model.train_groups_ = head["groups_of_events"] if "groups_of_events" in head.files else None
+            model.train_groups_ = event_groups
             model.classifier_ = refit_ensemble(head_builder(model.head, model.random_state),
                                                model.head_choice_, per_tau, labels[:n],
                                                model.train_groups_, model.cv, model.random_state)

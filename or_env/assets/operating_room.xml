@@ -7,6 +7,8 @@
     - the nurse robot (UR5e, ur5e.xml) on a pedestal at the surgeon's right, base at 0.80 m;
     - the Mayo stand with the instrument tray over the patient's legs, in the robot's reach (instruments.xml: 11 instruments
       of six kinds; the slots are the instruments' initial poses);
+    - a spare tray beside the handover point, across the table from the surgeon (two spots where
+      the nurse sets instruments down near the hand);
     - a basin for used instruments on a side table behind the surgeon's right;
     - a Kinect v2 on a stand across the table, facing the surgeon (its view is the "surgeon"
       camera).
@@ -108,6 +110,21 @@
       <geom name="mayo_arm" class="room" type="box" size="0.015 0.15 0.01" pos="0.2 0.31 -0.015" material="steel"/>
       <geom name="mayo_post" class="room" type="cylinder" size="0.018 0.55" pos="0.2 0.46 -0.565" material="steel"/>
       <geom name="mayo_base" class="room" type="cylinder" size="0.2 0.015" pos="0.2 0.46 -1.1" material="steel"/>
+    </body>
+    <!-- spare tray beside the handover point, across the table from the surgeon: instruments the
+         nurse sets down near the hand (the runner-up guess, a swapped-out one) instead of in
+         their Mayo slots; sites spare_* are instrument body origins at rest, lying along +y -->
+    <body name="side_tray" pos="0.74 0.22 1.115">
+      <geom name="tray_side" class="room" type="box" size="0.07 0.14 0.005" material="steel"/>
+      <geom name="tray_side_rim_px" class="room" type="box" size="0.004 0.14 0.012" pos="0.074 0 0.008" material="steel"/>
+      <geom name="tray_side_rim_nx" class="room" type="box" size="0.004 0.14 0.012" pos="-0.074 0 0.008" material="steel"/>
+      <geom name="tray_side_rim_py" class="room" type="box" size="0.074 0.004 0.012" pos="0 0.144 0.008" material="steel"/>
+      <geom name="tray_side_rim_ny" class="room" type="box" size="0.074 0.004 0.012" pos="0 -0.144 0.008" material="steel"/>
+      <geom name="tray_side_arm" class="room" type="box" size="0.015 0.04 0.01" pos="0 0.18 -0.015" material="steel"/>
+      <geom name="tray_side_post" class="room" type="cylinder" size="0.018 0.55" pos="0 0.22 -0.565" material="steel"/>
+      <geom name="tray_side_base" class="room" type="cylinder" size="0.15 0.015" pos="0 0.22 -1.1" material="steel"/>
+      <site name="spare_0" pos="-0.03 0 0.008" size="0.01" group="4"/>
+      <site name="spare_1" pos="0.03 0 0.008" size="0.01" group="4"/>
     </body>
     <body name="used_basin" pos="0.40 -0.85 0.82">
       <geom name="basin_table" class="room" type="box" size="0.18 0.14 0.01" material="steel"/>

@@ -28,6 +28,10 @@ def register(subparsers) -> None:
                         "paper: this project's earlier reading (full-event training, Platt + argmax)")
     p.add_argument("--head", choices=("nystroem", "linear", "rbf-svm"), default="nystroem",
                    help="TTSNet's decision head in the default configuration (default nystroem)")
+    p.add_argument("--fusion", choices=("feature", "decision"), default="feature",
+                   help="how the networks are combined (paper section V.A): one head on their "
+                        "concatenated descriptors (feature, default) or one head per network, "
+                        "scores averaged (decision)")
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=run)
 
@@ -37,7 +41,7 @@ def run(args) -> int:
     from ttsnet.evaluate import DEFAULT_TAUS, EvalConfig, evaluate
 
     options = dict(methods=args.methods, taus=args.taus or DEFAULT_TAUS, seed=args.seed,
-                   head=args.head)
+                   head=args.head, fusion=args.fusion)
     if args.config == "paper":
         options.update(reading="paper", kernels=EvalConfig.paper_config().kernels)
     config = EvalConfig.quick_config(**options) if args.quick else EvalConfig(**options)

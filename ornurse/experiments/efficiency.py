@@ -36,7 +36,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from controllers.handover import WAITING_PHASES, PHASE_NAMES
+from controllers.handover import PHASE_NAMES, WAITING_PHASES, Phase
 from controllers.policies import (
     OraclePolicy,
     ProactiveConfig,
@@ -55,8 +55,8 @@ from ttsnet.loso import run_folds, split_subjects
 from ttsnet.next_instrument import NextInstrumentPredictor
 from ttsnet.streaming import StreamingConfig, StreamingPredictor
 
-POLICIES = ("reactive", "reactive-home", "proactive", "stage-only", "what-only", "when-only",
-            "proactive-v0", "oracle")
+POLICIES = ("reactive", "reactive-home", "proactive", "stage-only", "proactive-park", "what-only",
+            "when-only", "proactive-v0", "oracle")
 # Anchors printed beside the results (shared/notes/robot-anchors.md).
 ANCHORS = {
     "human scrub technician, mean surgeon wait per exchange (time study, laparoscopic cases)": 1.30,
@@ -93,6 +93,9 @@ class EfficiencyConfig:
     wrong_budget_now: float = 0.01
     wrong_budget_when: float = 0.02
     oracle_lead_s: float = 1.0
+    # ``proactive-park``: the runner-up is parked beside the hand when at least this likely (a
+    # design value, not fitted on any subject: a swap to it is then likelier than one in five)
+    park_min: float = 0.2
     n_jobs: int = 1  # held-out subjects run in parallel (joblib's convention)
     cache_dir: str | None = "out/cache/efficiency"  # trained fold models; None: no cache
     seed: int = 0
@@ -243,6 +246,8 @@ def make_policies(turn, what, config: EfficiencyConfig, tuning: dict | None = No
         "reactive-home": lambda: ReactivePolicy(wait_above_tray=False),
         "proactive": lambda: ProactivePolicy(lazy(), what, p, name="proactive"),
         "stage-only": lambda: ProactivePolicy(None, what, p, name="stage-only"),
+        "proactive-park": lambda: ProactivePolicy(lazy(), what, replace(p, park_min=config.park_min),
+                                                  name="proactive-park"),
         "what-only": lambda: ProactivePolicy(None, what, replace(p, present_now=float("inf"),
                                                                  present_when=float("inf")),
                                              name="what-only"),
@@ -269,6 +274,7 @@ class Episode:
     max_tool_speed_near_hand_m_s: float = 0.0  # the tool centre point
     questions: int = 0
     max_handle_speed_near_hand_m_s: float = 0.0  # a carried handle (also pushed by the hand)
+    swapped: list[bool] = field(default_factory=list)  # per request: an instrument was put down for it
 
     def metrics(self) -> dict:
         served = [r for r in self.requests if r["delivered_step"] is not None]
@@ -295,6 +301,7 @@ class Episode:
             "max_tool_speed_near_hand_m_s": self.max_tool_speed_near_hand_m_s,
             "max_handle_speed_near_hand_m_s": self.max_handle_speed_near_hand_m_s,
             "per_request_idle_s": idle,
+            "per_request_swapped": list(self.swapped),
         }
 
 
@@ -326,7 +333,22 @@ def run_episode(env: ScrubNurseEnv, policy, subject: str, trial: int, max_reques
     return Episode(policy.name, subject, trial, requests, info["time_s"], policy.false_starts,
                    time.perf_counter() - start, log, contacts,
                    float(env.unwrapped.controller.max_speed_near_hand), int(info.get("questions", 0)),
-                   float(env.unwrapped.controller.max_handle_speed_near_hand))
+                   float(env.unwrapped.controller.max_handle_speed_near_hand),
+                   swaps(requests, env.unwrapped.controller.log, env.unwrapped.dt))
+
+
+def swaps(requests: list[dict], phase_log: list, dt: float) -> list[bool]:
+    """Per request: did the arm put an instrument down (``place``) between the request's start
+    and its delivery? That is a swap: the staged or fetched instrument was the wrong one."""
+    placed = np.array([p.time for p in phase_log if p.phase == Phase.PLACE])
+    out = []
+    for r in requests:
+        if r["started_step"] is None:  # never shown: nothing was done for it
+            out.append(False)
+            continue
+        end = r["delivered_step"] if r["delivered_step"] is not None else np.inf
+        out.append(bool(np.any((placed >= r["started_step"] * dt) & (placed <= (end + 1) * dt))))
+    return out
 
 
 def summarise(episodes: list[Episode]) -> dict:
@@ -351,6 +373,14 @@ def summarise(episodes: list[Episode]) -> dict:
         row["robot_contacts"] = int(sum(m.get("robot_contacts", 0) for m in ms))
         for key in ("max_tool_speed_near_hand_m_s", "max_handle_speed_near_hand_m_s"):
             row[key] = float(max(m.get(key, 0.0) for m in ms))
+        swapped = np.concatenate([np.asarray(m.get("per_request_swapped", []), bool) for m in ms])
+        if swapped.size == idle.size:
+            row["swap_share"] = float(swapped.mean()) if swapped.size else 0.0
+            row["swap_idle_s"] = float(idle[swapped].mean()) if swapped.any() else 0.0
+            row["no_swap_idle_s"] = float(idle[~swapped].mean()) if (~swapped).any() else 0.0
+            # the swaps' part of the mean idle per request: what remains with every other
+            # request served at no wait
+            row["idle_from_swaps_s"] = float(idle[swapped].sum() / idle.size) if idle.size else 0.0
         out[name] = row
     if "reactive" in out:
         base = out["reactive"]["surgeon_idle_s_per_request"]
@@ -406,7 +436,7 @@ COLUMNS = [("surgeon idle / request (s)", "surgeon_idle_s_per_request", "{:.2f}"
 
 
 def format_table(results: dict) -> str:
-    """Markdown: one row per policy, with the anchors underneath."""
+    """Markdown: one row per policy, with the anchors underneath, then where the idle goes."""
     lines = ["| policy | procedures | " + " | ".join(c[0] for c in COLUMNS) + " |",
              "|---|---|" + "---|" * len(COLUMNS)]
     for name, row in results["policies"].items():
@@ -414,6 +444,16 @@ def format_table(results: dict) -> str:
         lines.append(f"| {name} | {row['procedures']} | " + " | ".join(cells) + " |")
     lines.append("")
     lines += [f"- anchor: {k}: {v:.2f} s" for k, v in results["anchors_s"].items()]
+    rows = [(n, r) for n, r in results["policies"].items() if "swap_share" in r]
+    if rows:
+        lines += ["", "Where the idle goes: a request is a swap when the arm put an instrument down "
+                  "between its start and the delivery (the staged or fetched one was wrong); the "
+                  "last column is the swaps' part of the mean idle per request, what would remain "
+                  "if every other request were served with no wait.", "",
+                  "| policy | requests with a swap | idle of a swap (s) | idle of the others (s) | "
+                  "swaps' part of the mean (s) |", "|---|---|---|---|---|"]
+        lines += [f"| {n} | {r['swap_share']:.1%} | {r['swap_idle_s']:.2f} | {r['no_swap_idle_s']:.2f} "
+                  f"| {r['idle_from_swaps_s']:.2f} |" for n, r in rows]
     return "\n".join(lines)
 
 

@@ -31,7 +31,8 @@ class Rig:
         self.data = mujoco.MjData(self.model)
         self.ik = ArmIK(load_arm(), "tcp")
         self.ctl = HandoverController(self.model, self.data, self.room.arm, self.ik,
-                                      JointTrajectory(), hand_site=self.room.surgeon.palm_site)
+                                      JointTrajectory(), hand_site=self.room.surgeon.palm_site,
+                                      spares=self.room.spares, items=self.room.items)
         surgeon = SyntheticSurgeon(SurgeonConfig(n_subjects=1, n_trials=1))
         frame = surgeon.waiting_frames("S01", 40, np.random.default_rng(0))[20]
         SurgeonFigure(self.room, CHANNEL_NAMES).pose(self.data, frame, ready=True, holding=False)
@@ -132,6 +133,37 @@ def test_changing_the_instrument_mid_way_puts_the_held_one_back_first(rig):
     assert rig.contacts == []
 
 
+def test_parked_instruments_rest_on_the_spare_spots_and_are_fetched_from_there(rig):
+    d, room = rig.data, rig.room
+    rig.ctl.reset(rig.t)
+    mujoco.mj_forward(rig.model, d)
+    retractor, needle, scalpel = room.items[2], room.items[9], room.items[0]
+    spots = []
+    for item in (retractor, needle):
+        assert rig.ctl.park(rig.t, item)
+        assert rig.run_until(lambda: rig.ctl.phase == Phase.IDLE), item.name
+        gap = np.linalg.norm(room.spares - d.xpos[item.body], axis=1)
+        spots.append(int(np.argmin(gap)))
+        assert gap.min() < 0.01, item.name  # at rest on the spot, at its resting height
+    assert sorted(spots) == list(range(len(room.spares)))  # each on its own spot
+    assert not rig.ctl.park(rig.t, scalpel)  # no spot left: refused, nothing moves
+    assert rig.ctl.phase == Phase.IDLE
+    rig.ctl.stage(rig.t, retractor)
+    assert rig.run_until(lambda: rig.ctl.phase == Phase.STAGED)
+    descend = next(p for p in rig.ctl.log[::-1] if p.phase == Phase.DESCEND)
+    assert descend.item == retractor.name
+    assert rig.ctl.held is retractor
+    assert rig.ctl.park(rig.t, retractor)  # the held one back onto the free spot
+    assert rig.run_until(lambda: rig.ctl.phase == Phase.IDLE)
+    assert np.linalg.norm(room.spares - d.xpos[retractor.body], axis=1).min() < 0.01
+    assert rig.contacts == []
+    for item in (retractor, needle):  # back into their slots for the tests that follow
+        i = room.items.index(item)
+        a = room.item_qpos[i]
+        d.qpos[a:a + 7] = room.slot_qpos[i]
+        d.qvel[room.item_dof[i]:room.item_dof[i] + 6] = 0
+
+
 def test_ik_reaches_the_whole_handover_box_within_joint_margins(rig):
     cfg = EnvConfig()
     ik = rig.ik
@@ -215,6 +247,29 @@ def test_a_staged_instrument_waits_clear_of_the_hand_then_is_presented_within_th
     assert rig.contacts == []
 
 
+def test_a_presentation_waits_for_a_fast_palm_to_settle_before_following_it(rig):
+    rig.begin(rig.ctl.fetch, Phase.PRESENT)
+    assert rig.run_until(lambda: rig.ctl.traj.finished(rig.t))
+    presented = rig.ctl.traj.goal.copy()
+    hand = rig.room.surgeon.hand
+    start = rig.data.mocap_pos[hand].copy()
+    for k in range(1, 4):  # the palm comes on at 1 m/s: 5 cm a 50 ms cue frame
+        step = np.array([0.0, 0.05 * k, 0.0])
+        rig.data.mocap_pos[hand] = start + step
+        mujoco.mj_kinematics(rig.model, rig.data)  # the palm site where the env poses it
+        rig.ctl.handover_target = rig.palm + step
+        rig.run_until(lambda: False, limit_s=0.05)
+        assert np.array_equal(rig.ctl.traj.goal, presented), k  # not chased
+    rig.run_until(lambda: False, limit_s=HandoverConfig().hand_still_s + 0.02)  # it has stopped
+    assert not np.array_equal(rig.ctl.traj.goal, presented)  # followed now
+    assert rig.ctl.phase == Phase.PRESENT
+    rig.data.mocap_pos[hand] = start
+    rig.ctl.handover_target = rig.palm.copy()
+    rig.ctl.cancel(rig.t)
+    assert rig.run_until(lambda: rig.ctl.phase == Phase.IDLE)
+    assert rig.contacts == []
+
+
 def test_the_presentation_tracks_a_moving_palm_without_leaving_present(rig):
     d, room = rig.data, rig.room
     rig.ctl.reset(rig.t)
@@ -260,6 +315,22 @@ def test_the_handle_is_laid_across_the_palm_perpendicular_to_the_forearm(rig):
     forearm = forearm - forearm[2] * np.array([0.0, 0.0, 1.0])
     assert abs(handle_dir @ forearm) / np.linalg.norm(forearm) < 0.1
     assert rig.contacts == []
+
+
+def test_a_handle_presented_before_the_hand_arrives_crosses_the_line_from_the_shoulder(rig):
+    ctl, shoulder = rig.ctl, rig.room.surgeon.shoulder
+    target = rig.palm + np.array([0.25, 0.10, 0.05])  # the hand is still 27 cm away
+    try:
+        ctl.shoulder = shoulder
+        d = ctl._handle_direction(target)
+        reach = (target - shoulder) * np.array([1.0, 1.0, 0.0])
+        assert abs(d @ reach) / np.linalg.norm(reach) < 1e-9  # across the arm that will come
+        assert d @ (target - rig.room.arm.base_position) > 0  # the instrument on the arm's side
+        near = ctl._handle_direction(rig.palm)  # the hand is there: its own forearm is crossed
+        forearm = rig.data.site_xmat[rig.room.surgeon.palm_site].reshape(3, 3)[:, 0] * [1.0, 1.0, 0.0]
+        assert abs(near @ forearm) / np.linalg.norm(forearm) < 1e-9
+    finally:
+        ctl.shoulder = None
 
 
 def test_the_guard_moves_an_idle_arm_up_and_away_from_a_forearm_that_comes_close(rig):

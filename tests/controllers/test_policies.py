@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from controllers.actions import ASK, CANCEL, NOOP, PREPARE, PRESENT, fetch, stage
+from controllers.actions import ASK, CANCEL, NOOP, PREPARE, PRESENT, fetch, park, stage
 from controllers.handover import PHASE_NAMES
 from controllers.policies import (AskConfig, OraclePolicy, ProactiveConfig, ProactivePolicy,
                                   ProactiveV0Config, ProactiveV0Policy, ReactivePolicy)
@@ -14,13 +14,16 @@ PH = {n: i for i, n in enumerate(PHASE_NAMES)}
 
 
 def obs(heard=(0, 0), delivered=0, last=(0, 0, 0), tray=(1,) * 6, silent=False, m=4, target=0,
-        held=0, phase="ready", hand_out=0):
+        held=0, phase="ready", hand_out=0, spare=None):
     d = np.zeros(6, np.int64)
     d[0] = delivered
-    return {"heard": np.array(heard), "delivered": d, "last_delivered": np.array(last),
-            "target": target, "held": held, "phase": PH[phase], "hand_out": hand_out,
-            "tray": np.array(tray), "cues": np.zeros((20, m), np.float32),
-            "dropout": np.full((20, m), int(silent), np.int8)}
+    o = {"heard": np.array(heard), "delivered": d, "last_delivered": np.array(last),
+         "target": target, "held": held, "phase": PH[phase], "hand_out": hand_out,
+         "tray": np.array(tray), "cues": np.zeros((20, m), np.float32),
+         "dropout": np.full((20, m), int(silent), np.int8)}
+    if spare is not None:  # a room with a spare tray
+        o["spare"] = np.array(spare)
+    return o
 
 
 class ScriptedTurn:
@@ -129,6 +132,30 @@ def test_the_named_staged_guess_is_presented():
     policy = ProactivePolicy(None, what, ProactiveConfig(present_now=0.9))
     actions = run(policy, [obs(), obs(heard=(3, 1), target=3, held=3, phase="staged")])
     assert actions == [stage(2, K), PRESENT]
+
+
+def test_proactive_parks_a_likely_runner_up_beside_the_hand_before_staging_its_guess():
+    what = FixedWhat({"retractor": 0.7, "needle": 0.3})
+    policy = ProactivePolicy(None, what, ProactiveConfig(present_now=0.9, park_min=0.2))
+    actions = run(policy, [obs(spare=(0, 0)), obs(spare=(0, 0), target=6, phase="to_slot"),
+                           obs(spare=(0, 0), target=6, held=6, phase="return"),
+                           obs(spare=(0, 6), phase="home")])
+    assert actions == [park(5, K), NOOP, NOOP, stage(2, K)]
+
+
+def test_an_unlikely_runner_up_one_already_parked_or_a_full_spare_tray_is_not_parked():
+    for p_needle, spare in ((0.1, (0, 0)), (0.3, (6, 0)), (0.3, (1, 4))):
+        what = FixedWhat({"retractor": 1.0 - p_needle, "needle": p_needle})
+        policy = ProactivePolicy(None, what, ProactiveConfig(present_now=0.95, park_min=0.2))
+        assert run(policy, [obs(spare=spare)]) == [stage(2, K)], (p_needle, spare)
+
+
+def test_a_name_heard_while_parking_is_fetched_at_once():
+    what = FixedWhat({"retractor": 0.7, "needle": 0.3})
+    policy = ProactivePolicy(None, what, ProactiveConfig(present_now=0.9, park_min=0.2))
+    actions = run(policy, [obs(spare=(0, 0)), obs(spare=(0, 0), heard=(3, 1), target=6, held=6,
+                                                  phase="lift")])
+    assert actions == [park(5, K), fetch(KINDS.index("retractor"))]
 
 
 def test_a_refusal_swaps_to_the_next_guess():

@@ -149,6 +149,28 @@ def test_prepare_hovers_over_the_tray_and_a_following_fetch_starts_from_there(en
     assert "empty-handed" in info["ignored"]
 
 
+def test_park_sets_instruments_on_the_spare_spots_the_observation_shows_them_and_a_full_tray_refuses(env):
+    from controllers.actions import park
+
+    obs, info = env.reset(seed=0, options={"subject": "S01", "trial": 1})
+    k, contacts = len(env.instruments), 0
+    assert obs["spare"].tolist() == [0] * len(env.room.spares)
+    for kind in ("needle", "retractor"):
+        obs, _, _, _, info = env.step(park(env.instruments.index(kind), k))
+        assert info["ignored"] == ""
+        for _ in range(200):
+            obs, _, _, _, info = env.step(0)
+            contacts += info["robot_contacts"]
+            if info["phase_name"] in ("home", "idle") and not obs["held"]:
+                break
+        assert (env.instruments.index(kind) + 1) in obs["spare"].tolist(), kind
+    assert sorted(obs["spare"].tolist()) == sorted(env.instruments.index(x) + 1 for x in ("needle", "retractor"))
+    assert obs["tray"][env.instruments.index("retractor")] == 1  # still resting on a tray
+    obs, _, _, _, info = env.step(park(env.instruments.index("scissors"), k))
+    assert "no spare spot free" in info["ignored"]
+    assert contacts == 0
+
+
 def test_a_wrong_instrument_is_refused_penalised_and_the_surgeon_waits_for_the_right_one(env):
     obs, info = env.reset(seed=0, options={"subject": "S01", "trial": 1})
     kinds = env.instruments

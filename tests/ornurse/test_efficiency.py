@@ -56,6 +56,23 @@ def test_summary_pools_requests_and_compares_with_reactive():
     assert "| proactive | 1 | 0.50 |" in table and "1.30 s" in table
 
 
+def test_a_request_with_an_instrument_put_down_before_its_delivery_is_a_swap_and_the_idle_splits():
+    from controllers.handover import Phase, PhaseChange
+
+    reqs = [request(0, 5, 0, 20, 4.0), request(30, 35, 40, 60, 1.0), request(70, 75, 80, 90, 2.0)]
+    log = [PhaseChange(0.5, Phase.PLACE, "x"), PhaseChange(3.2, Phase.PLACE, "y"),  # in the 1st, after the 2nd
+           PhaseChange(3.5, Phase.RETURN, "z")]  # a return alone is not yet a put-down
+    assert eff.swaps(reqs, log, 0.05) == [True, False, False]
+    e = episode("proactive", reqs, ["operating"] * 100, ["idle"] * 100)
+    e.swapped = eff.swaps(reqs, log, 0.05)
+    row = summarise([e])["proactive"]
+    assert row["swap_share"] == pytest.approx(1 / 3)
+    assert (row["swap_idle_s"], row["no_swap_idle_s"]) == (pytest.approx(4.0), pytest.approx(1.5))
+    assert row["idle_from_swaps_s"] == pytest.approx(4.0 / 3)
+    assert "| proactive | 33.3% | 4.00 | 1.50 | 1.33 |" in format_table(
+        {"policies": {"proactive": row}, "anchors_s": ANCHORS})
+
+
 def test_the_threshold_is_the_lowest_within_the_wrong_delivery_budget():
     top_p = np.array([0.95, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1])
     hit = np.array([True, True, False, True, True, False, True, False, False, True])

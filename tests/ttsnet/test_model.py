@@ -66,6 +66,34 @@ def test_inner_folds_choose_bins_and_networks_among_the_candidates():
     assert model.decision_function(X).shape == (len(X),)
 
 
+def test_decision_fusion_scores_are_the_mean_of_one_head_per_network(tmp_path):
+    X, y = toy_events()
+    groups = np.arange(len(X)) % 4
+    model = TTSNetClassifier(**FAST, fusion="decision").fit(X, y, groups=groups)
+    assert model.head_choice_.view["fusion"] == "decision"
+    d = model.descriptors(X, tau=0.5, n_bins=model.head_choice_.view["n_bins"])
+    width = model.head_choice_.view["n_bins"]
+    expected = np.zeros(len(X))
+    for inner in model.classifier_.models:  # the inner folds' fused heads, averaged
+        head = inner[min(inner, key=lambda t: abs(t - 0.5))]
+        assert len(head.heads) == model.head_choice_.view["n_networks"]
+        parts = [h.decision_function(d[:, b * width:(b + 1) * width]) for b, h in enumerate(head.heads)]
+        expected += np.mean(parts, axis=0) / len(model.classifier_.models)
+    threshold = model.head_choice_.thresholds[min(model.head_choice_.thresholds, key=lambda t: abs(t - 0.5))]
+    assert np.allclose(model.decision_function(X, tau=0.5), expected - threshold)
+    X2, y2 = toy_events(seed=1)
+    assert f1_score(y2, model.predict(X2)) >= 0.9
+    model.save(tmp_path / "m")
+    loaded = TTSNetClassifier.load(tmp_path / "m")
+    assert np.array_equal(loaded.decision_function(X2), model.decision_function(X2))
+
+
+def test_decision_fusion_with_the_paper_head_is_rejected_before_any_training():
+    X, y = toy_events(20)
+    with pytest.raises(ValueError, match="fuses features only"):
+        TTSNetClassifier(**dict(FAST, **PAPER_PARAMS), fusion="decision").fit(X, y)
+
+
 def test_string_labels_are_returned_as_given():
     X, y = toy_events(20)
     labels = np.where(y == 1, "give", "keep")
