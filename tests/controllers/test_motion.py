@@ -164,6 +164,26 @@ def test_parked_instruments_rest_on_the_spare_spots_and_are_fetched_from_there(r
         d.qvel[room.item_dof[i]:room.item_dof[i] + 6] = 0
 
 
+def test_a_swap_sets_the_wrong_instrument_down_on_a_spare_spot_when_that_path_is_shorter(rig):
+    d, room = rig.data, rig.room
+    rig.ctl.reset(rig.t)
+    mujoco.mj_forward(rig.model, d)
+    needle, scalpel = room.items[9], room.items[0]
+    rig.ctl.stage(rig.t, needle)  # its slot is the far end of the tray
+    assert rig.run_until(lambda: rig.ctl.phase == Phase.STAGED)
+    rig.ctl.fetch(rig.t, scalpel)  # wrong one staged: via a spare spot is shorter than via its slot
+    assert rig.run_until(lambda: rig.ctl.phase == Phase.PRESENT)
+    assert np.linalg.norm(room.spares - d.xpos[needle.body], axis=1).min() < 0.01
+    rig.ctl.cancel(rig.t)  # a cancel puts the scalpel back into its own slot
+    assert rig.run_until(lambda: rig.ctl.phase == Phase.IDLE)
+    assert np.linalg.norm(d.xpos[scalpel.body] - room.slot_qpos[0, :3]) < 0.005
+    assert rig.contacts == []
+    i = room.items.index(needle)  # back into its slot for the tests that follow
+    a = room.item_qpos[i]
+    d.qpos[a:a + 7] = room.slot_qpos[i]
+    d.qvel[room.item_dof[i]:room.item_dof[i] + 6] = 0
+
+
 def test_ik_reaches_the_whole_handover_box_within_joint_margins(rig):
     cfg = EnvConfig()
     ik = rig.ik
