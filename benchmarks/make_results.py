@@ -31,6 +31,8 @@ SECTIONS = (
     ("TTSNet against the baselines (paper Fig. 14)", "figure14"),
     ("TTSNet against the baselines on a fresh corpus (seed 1, the configuration frozen)",
      "figure14_seed1"),
+    ("TTSNet: does STDP converge? (the paper's pair rule and Izhikevich's reference rule)",
+     "stdp_convergence"),
     ("Turn-taking evaluation time against corpus size", "eval_scaling"),
     ("Next-instrument prediction (paper Table 3)", "table3"),
     ("Next-instrument prediction without over-sampling; the robot's calibrated model",

@@ -41,6 +41,7 @@ from ttsnet.corpus import Corpus
 from ttsnet.encoding import prefix_length
 from ttsnet.filters import LEAD_FRAMES
 from ttsnet.heads import FUSIONS, HEADS
+from ttsnet.snn import STDP_RULES
 from ttsnet.model import PAPER_PARAMS, TTSNetClassifier
 from ttsnet.preprocess import make_preprocessor
 from ttsnet.errors import ConfigError, InputError
@@ -66,6 +67,7 @@ class EvalConfig:
     reading: str = "issue11"  # "paper": this project's earlier reading (PAPER_PARAMS)
     head: str = "nystroem"  # TTSNet's decision head (ttsnet.heads), issue11 reading
     fusion: str = "feature"  # the networks' fusion (paper section V.A): "feature" or "decision"
+    stdp_rule: str = "pair"  # the paper's pair STDP, or "reference" (Izhikevich's reference code)
     # candidate numbers of networks the inner folds choose from; None: half and all n_features
     feature_counts: tuple[int, ...] | None = None
     # candidate NHNF bin counts the inner folds choose from: with 250 neurons and contiguous
@@ -89,7 +91,8 @@ class EvalConfig:
     def ttsnet_params(self) -> dict:
         """The :class:`TTSNetClassifier` parameters of this configuration."""
         params = dict(n_features=self.n_features, n_bins=self.n_bins, classifier=self.classifier,
-                      n_presentations=self.n_presentations, random_state=self.seed)
+                      n_presentations=self.n_presentations, stdp_rule=self.stdp_rule,
+                      random_state=self.seed)
         if self.reading == "paper":
             params.update(PAPER_PARAMS)
         else:
@@ -121,6 +124,8 @@ class EvalConfig:
             raise ConfigError(f"reading must be one of {READINGS}, got {self.reading!r}")
         if self.head not in HEADS:
             raise ConfigError(f"head must be one of {HEADS}, got {self.head!r}")
+        if self.stdp_rule not in STDP_RULES:
+            raise ConfigError(f"stdp_rule must be one of {STDP_RULES}, got {self.stdp_rule!r}")
         if self.fusion not in FUSIONS:
             raise ConfigError(f"fusion must be one of {FUSIONS}, got {self.fusion!r}")
         if self.reading == "paper" and self.fusion != "feature":

@@ -58,7 +58,7 @@ from ttsnet.nhnf import AXES, NORMS, nhnf
 from ttsnet.quantize import PercentileQuantizer
 from ttsnet.report import jsonable
 from ttsnet.sklearn_api import event_list_tags
-from ttsnet.snn import SNNConfig, SpikeBatch, SpikingNetwork
+from ttsnet.snn import STDP_RULES, SNNConfig, SpikeBatch, SpikingNetwork, STDPConfig
 
 PARTIAL_MODES = ("continue", "prefix")
 FILTER_MODES = ("causal", "centred")
@@ -94,6 +94,9 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         kernels: (excitatory, inhibitory) Izhikevich kernels (Table 1); RS-LTS, the pair the paper
             uses for Figs. 14 and 15.
         n_presentations: STDP training presentations per network (3600 x 250 ms, section V.B.1).
+        stdp_rule: "pair" (the paper, section V.B.1) or "reference" (Izhikevich's reference
+            code: nearest-spike traces, a derivative applied once a second with a drift;
+            :class:`ttsnet.snn.STDPConfig`).
         t_ms: simulation window per input in ms (250).
         partial_mode: "prefix" or "continue" (see the module docstring).
         train_taus: fractions of every training event the head is trained on (None: full events
@@ -126,6 +129,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         "classifier": [StrOptions(set(CLASSIFIERS))],
         "kernels": [tuple, list],
         "n_presentations": [Interval(Integral, 1, None, closed="left")],
+        "stdp_rule": [StrOptions(set(STDP_RULES))],
         "t_ms": [Interval(Integral, 1, None, closed="left")],
         "partial_mode": [StrOptions(set(PARTIAL_MODES))],
         "train_taus": ["array-like", None],
@@ -148,6 +152,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
                  mapping: str = "contiguous", head: str = "nystroem", fusion: str = "feature",
                  classifier: str = "svm",
                  kernels: tuple[str, str] = ("RS", "LTS"), n_presentations: int = 3600,
+                 stdp_rule: str = "pair",
                  t_ms: int = 250, partial_mode: str = "prefix",
                  train_taus: Sequence[float] | None = DEFAULT_TRAIN_TAUS,
                  objective_taus: Sequence[float] = OBJECTIVE_TAUS,
@@ -169,6 +174,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         self.classifier = classifier
         self.kernels = kernels
         self.n_presentations = n_presentations
+        self.stdp_rule = stdp_rule
         self.t_ms = t_ms
         self.partial_mode = partial_mode
         self.train_taus = train_taus
@@ -256,6 +262,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
 
     def _snn_config(self) -> SNNConfig:
         return SNNConfig(kernels=tuple(self.kernels), t_ms=self.t_ms,
+                         stdp=STDPConfig(rule=self.stdp_rule),
                          n_presentations=self.n_presentations)
 
     def _views(self, responses: dict) -> list[tuple[dict, dict]]:

@@ -50,6 +50,9 @@ SERIAL_BELOW = 4  # batches smaller than this run on one thread
 FORMAT_VERSION = 1
 
 
+STDP_RULES = ("pair", "reference")
+
+
 @dataclass(frozen=True)
 class STDPConfig:
     """Spike-timing-dependent plasticity of excitatory synapses (paper section V.B.1).
@@ -79,8 +82,8 @@ class STDPConfig:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ConfigError(f"STDPConfig.{name} must be a finite number > 0 ms, got {value!r}")
-        if self.rule not in ("pair", "reference"):
-            raise ConfigError(f"STDPConfig.rule must be 'pair' or 'reference', got {self.rule!r}")
+        if self.rule not in STDP_RULES:
+            raise ConfigError(f"STDPConfig.rule must be one of {STDP_RULES}, got {self.rule!r}")
         if not (isinstance(self.ref_period_ms, int) and self.ref_period_ms >= 1):
             raise ConfigError(
                 f"STDPConfig.ref_period_ms must be an integer >= 1, got {self.ref_period_ms!r}")

@@ -32,6 +32,9 @@ def register(subparsers) -> None:
                    help="how the networks are combined (paper section V.A): one head on their "
                         "concatenated descriptors (feature, default) or one head per network, "
                         "scores averaged (decision)")
+    p.add_argument("--stdp-rule", choices=("pair", "reference"), default="pair",
+                   help="STDP of the networks: the paper's pair rule (default) or Izhikevich's "
+                        "reference code (nearest-spike traces, weights updated once a second)")
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=run)
 
@@ -41,7 +44,7 @@ def run(args) -> int:
     from ttsnet.evaluate import DEFAULT_TAUS, EvalConfig, evaluate
 
     options = dict(methods=args.methods, taus=args.taus or DEFAULT_TAUS, seed=args.seed,
-                   head=args.head, fusion=args.fusion)
+                   head=args.head, fusion=args.fusion, stdp_rule=args.stdp_rule)
     if args.config == "paper":
         options.update(reading="paper", kernels=EvalConfig.paper_config().kernels)
     config = EvalConfig.quick_config(**options) if args.quick else EvalConfig(**options)

@@ -117,6 +117,16 @@ def test_sits_in_a_pipeline_with_the_preprocessing():
     assert f1_score(y, pipe.predict(X)) >= 0.9
 
 
+def test_the_reference_stdp_rule_trains_the_networks_by_izhikevichs_scheme():
+    X, y = toy_events(20)
+    pair = TTSNetClassifier(**FAST).fit(X, y)
+    ref = TTSNetClassifier(**FAST, stdp_rule="reference").fit(X, y)
+    assert ref.networks_[0].config.stdp.rule == "reference"
+    assert pair.networks_[0].config.stdp.rule == "pair"
+    assert not np.array_equal(pair.networks_[0].weights, ref.networks_[0].weights)
+    assert ref.get_params()["stdp_rule"] == "reference"
+
+
 def test_same_seed_gives_same_predictions_and_weights():
     X, y = toy_events(20)
     a = TTSNetClassifier(**FAST).fit(X, y)
@@ -263,6 +273,7 @@ def test_tau_outside_unit_interval_is_rejected(fitted, tau):
     ("classifier", "knn", "'classifier' parameter of TTSNetClassifier must be a str among"),
     ("partial_mode", "middle", "'partial_mode' parameter of TTSNetClassifier must be a str among"),
     ("n_bins", 0, r"'n_bins' parameter of TTSNetClassifier must be an int in the range \[1, inf\)"),
+    ("stdp_rule", "hebb", "'stdp_rule' parameter of TTSNetClassifier must be a str among"),
 ])
 def test_bad_parameters_are_rejected_at_fit(param, value, message):
     X, y = toy_events(10)
