@@ -108,6 +108,15 @@ _PUTTING_DOWN = (Phase.RETURN, Phase.PLACE, Phase.UNGRASP, Phase.GRASP, Phase.LI
 WAITING_PHASES = (Phase.IDLE, Phase.READY, Phase.STAGED)
 
 
+SPOT_RADIUS = 0.03  # m: an instrument whose body is this close (horizontally) to a spare spot is on it
+
+
+def on_spots(positions: np.ndarray, spots: np.ndarray) -> np.ndarray:
+    """(n, S) bool: instrument body ``positions`` (n, 3) lying on spare ``spots`` (S, 3), m."""
+    gap = np.linalg.norm(np.asarray(positions)[:, None, :2] - np.asarray(spots)[None, :, :2], axis=-1)
+    return gap <= SPOT_RADIUS
+
+
 def _as_slice(index: np.ndarray):
     index = np.asarray(index)
     if index.size and np.array_equal(index, np.arange(index[0], index[0] + index.size)):
@@ -405,6 +414,7 @@ class HandoverController:
         self._planned_hand = np.zeros(3)
         self._present_rot = np.eye(3)
         self._presented_at: np.ndarray | None = None
+        self._settled = b""  # a target (bytes) found within retarget_distance of the presentation
         self._lift_goal = self.home_q.copy()
         self.log: list[PhaseChange] = [PhaseChange(t, Phase.IDLE, None)]
         self._at_rest = False
@@ -492,7 +502,7 @@ class HandoverController:
     def park(self, t: float, item: Item) -> bool:
         """Set ``item`` down on the free spare spot nearest the arm; False (nothing changes) if
         no spot is free or ``item`` is being presented or handed over."""
-        if self._free_spares(item) == [] or (item is self.held and self._phase in (
+        if not self._free_spares(item) or (item is self.held and self._phase in (
                 Phase.TO_HANDOVER, Phase.PRESENT)):
             return False
         self._parking = item
@@ -822,10 +832,10 @@ class HandoverController:
         return spot + body_rot @ grip_pos, slot_rot.copy()
 
     def _free_spares(self, item: Item) -> list[int]:
-        """Spare spots with no instrument other than ``item`` on them (within 3 cm)."""
-        taken = [self.data.xpos[it.body] for it in self._items if it is not item]
-        return [s for s, spot in enumerate(self.spares)
-                if not taken or np.min(np.linalg.norm(np.asarray(taken)[:, :2] - spot[:2], axis=1)) > 0.03]
+        """Spare spots with no instrument other than ``item`` on them (:func:`on_spots`)."""
+        others = [it.body for it in self._items if it is not item]
+        taken = on_spots(self.data.xpos[others], self.spares).any(axis=0)
+        return [s for s in range(len(self.spares)) if not taken[s]]
 
     def _put_down_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """Where the held instrument goes: a spare spot when parking (the nearest free one); on
@@ -911,13 +921,20 @@ class HandoverController:
 
     def _mark_presented(self) -> None:
         self._presented_at = self.handover_target.copy()
+        self._settled = b""
 
     def _follow_hand(self, t: float) -> None:
         """Track the palm while presenting: re-plan to it, staying in ``present``. A palm moving
         faster than ``near_hand_speed`` (a hand still on its way) is not chased until it slows
         down or has not moved for ``hand_still_s``."""
         target = self.handover_target
-        if self._presented_at is None or np.linalg.norm(target - self._presented_at) <= self.config.retarget_distance:
+        # the target is set once a cue frame, this runs every physics step: a target already
+        # found close to the presentation needs no second look
+        key = target.tobytes()
+        if self._presented_at is None or key == self._settled:
+            return
+        if np.linalg.norm(target - self._presented_at) <= self.config.retarget_distance:
+            self._settled = key
             return
         if self.hand_site is not None:
             self._track_hand(self.data.site_xpos[self.hand_site])

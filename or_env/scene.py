@@ -18,7 +18,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from controllers.handover import ArmBinding, Item
+from controllers.handover import ArmBinding, Item, on_spots
 from ttsnet.errors import InputError
 
 ROOM_XML = "operating_room.xml"
@@ -138,10 +138,10 @@ class Room:
         self.item_dof = np.array([m.jnt_dofadr[m.body_jntadr[it.body]] for it in items])
         self.slot_qpos = np.stack([m.qpos0[a:a + 7] for a in self.item_qpos])
         self.basin_drop = data.site_xpos[_id(m, obj.mjOBJ_SITE, "basin_drop")].copy()
-        # spare spots (sites spare_0, spare_1, ...): instrument body origins at rest, world (m)
-        spare_sites = sorted((m.site(i).name for i in range(m.nsite) if m.site(i).name.startswith("spare_")),
-                             key=lambda n: int(n.split("_")[1]) if n.split("_")[1].isdigit() else n)
-        self.spares = np.array([data.site_xpos[_id(m, obj.mjOBJ_SITE, n)] for n in spare_sites]).reshape(-1, 3)
+        # spare spots (sites spare_*, in the order the model lists them): instrument body origins
+        # at rest, world (m)
+        spare_sites = [i for i in range(m.nsite) if m.site(i).name.startswith("spare_")]
+        self.spares = data.site_xpos[spare_sites].reshape(-1, 3).copy()
         up = _id(m, obj.mjOBJ_BODY, "surgeon_upperarm")
         head = _id(m, obj.mjOBJ_BODY, "surgeon_head")
         hand = _id(m, obj.mjOBJ_BODY, "surgeon_hand")
@@ -228,11 +228,10 @@ class Tray:
         return min(resting, key=lambda it: float(np.linalg.norm(data.xpos[it.body] - near)))
 
     def on_spares(self, data: mujoco.MjData) -> list[Item | None]:
-        """The instrument resting on each spare spot (within 3 cm of it), or None."""
+        """The instrument resting on each spare spot (:func:`controllers.handover.on_spots`), or None."""
         if not len(self.room.spares):
             return []
-        gap = np.linalg.norm(data.xpos[self._bodies, None, :2] - self.room.spares[None, :, :2], axis=-1)
-        on = (gap <= 0.03) & (np.asarray(self.where) == TRAY)[:, None]  # (items, spots)
+        on = on_spots(data.xpos[self._bodies], self.room.spares) & (np.asarray(self.where) == TRAY)[:, None]
         return [self.room.items[int(np.argmax(on[:, s]))] if on[:, s].any() else None
                 for s in range(on.shape[1])]
 
