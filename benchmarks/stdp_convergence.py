@@ -3,7 +3,7 @@
     python benchmarks/stdp_convergence.py [--corpus DIR] [--held-out S01]
 
 Trains the TTSNet of one leave-one-subject-out fold with the full protocol's settings
-(``ttsnet.evaluate.EvalConfig``: 10 networks x 3600 presentations of 250 ms), once with the
+(``ttsnet.evaluate.EvalConfig``: 20 networks x 3600 presentations of 250 ms), once with the
 paper's pair rule and once with Izhikevich's reference rule (``stdp_rule``), and reports per
 rule: the 2-norm of the weight change per 1 s of training over its last 4 s (the paper's Fig. 8
 settles near 0.75), the share of excitatory weights at 0 and at ``w_max``, and the firing rate

@@ -8,8 +8,8 @@ subject). Each method is scored on the first ``tau`` of every held-out event, fo
 the F1 of the give class, the ROC AUC of its give score and the fraction of events it predicts
 give (``give_rate``); the AUC of the F1(tau) curve (eq. (11)) summarises a method.
 
-Events reach the methods preprocessed (causal fill, EWMA, z-score on the whole recording) and
-cut from the stream; TTSNet-family methods (``ttsnet``, ``no-snn``, ``snn-png``) get each event
+Events reach the methods preprocessed (causal fill, EWMA, z-score with the training subjects'
+statistics, applied to the whole recording) and cut from the stream; TTSNet-family methods (``ttsnet``, ``no-snn``, ``snn-png``) get each event
 with :data:`ttsnet.filters.LEAD_FRAMES` frames of the stream before it (``*_context``), which
 their causal filters read as history; the first frame of the recording is repeated where the
 recording starts later than that.
@@ -27,7 +27,7 @@ filters, RS+FS, ...), for comparison.
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Callable, Protocol, Sequence
 
 import numpy as np
@@ -48,6 +48,9 @@ from ttsnet.errors import ConfigError, InputError
 
 DEFAULT_TAUS = tuple(round(0.1 * k, 1) for k in range(1, 11))  # section VI.C: 10 % ... 100 %
 READINGS = ("issue11", "paper")
+# EvalConfig fields of the paper reading (``--config paper``): m = 10 networks (section VI.B)
+PAPER_READING = dict(reading="paper", kernels=tuple(PAPER_PARAMS["kernels"]), n_features=10,
+                     feature_counts=None)
 
 
 @dataclass(frozen=True)
@@ -57,7 +60,9 @@ class EvalConfig:
     methods: tuple[str, ...] = ("ttsnet",)
     taus: tuple[float, ...] = DEFAULT_TAUS
     seed: int = 0
-    n_features: int = 10  # m = 10 selected features, one network each (section VI.B)
+    # networks built, one per selected feature; the inner folds use the best-ranked
+    # ``feature_counts`` of them (issue 11, item 7: m chosen on inner folds)
+    n_features: int = 20
     n_bins: int = 10  # NHNF bins B
     classifier: str = "svm"  # base classifier of the paper reading's head
     kernels: tuple[str, str] = ("RS", "LTS")  # the pair the paper uses for Figs. 14-15 (after Fig. 13)
@@ -68,23 +73,30 @@ class EvalConfig:
     head: str = "nystroem"  # TTSNet's decision head (ttsnet.heads), issue11 reading
     fusion: str = "feature"  # the networks' fusion (paper section V.A): "feature" or "decision"
     stdp_rule: str = "pair"  # the paper's pair STDP, or "reference" (Izhikevich's reference code)
-    # candidate numbers of networks the inner folds choose from; None: half and all n_features
+    # candidate numbers of networks the inner folds choose from; None: a quarter, half and all
+    # of n_features (5, 10, 20 at the default: the paper's m = 10, section VI.B, among them)
     feature_counts: tuple[int, ...] | None = None
     # candidate NHNF bin counts the inner folds choose from: with 250 neurons and contiguous
-    # 5-neuron level blocks, bins of 5 levels and of one level
-    bin_counts: tuple[int, ...] = (10, 50)
+    # 5-neuron level blocks, bins of 5 levels (B = 50, one level a bin, was never chosen in the
+    # 12 folds of the default corpus and doubled the inner-fold fits)
+    bin_counts: tuple[int, ...] = (10,)
+    # candidate time spans of the NHNF window (ttsnet.nhnf): 1 is eq. (8); 2 also keeps which
+    # levels came first
+    time_bin_counts: tuple[int, ...] = (1, 2)
 
     @classmethod
     def quick_config(cls, **overrides) -> "EvalConfig":
-        """The ``--quick`` protocol: 3 folds, 150 STDP presentations a network, 6 networks."""
-        values = dict(n_presentations=150, max_folds=3, n_features=6, quick=True)
+        """The ``--quick`` protocol: 3 folds, 150 STDP presentations a network, all of 6 networks
+        and one time span (one descriptor view: the inner folds choose the head alone)."""
+        values = dict(n_presentations=150, max_folds=3, n_features=6, feature_counts=(6,),
+                      time_bin_counts=(1,), quick=True)
         values.update(overrides)
         return cls(**values)
 
     @classmethod
     def paper_config(cls, **overrides) -> "EvalConfig":
         """This project's earlier reading of the paper (``--config paper``), for comparison."""
-        values = dict(reading="paper", kernels=tuple(PAPER_PARAMS["kernels"]))
+        values = dict(PAPER_READING)
         values.update(overrides)
         return cls(**values)
 
@@ -96,10 +108,12 @@ class EvalConfig:
         if self.reading == "paper":
             params.update(PAPER_PARAMS)
         else:
-            counts = self.feature_counts or (max(1, (self.n_features + 1) // 2), self.n_features)
+            n = self.n_features
+            counts = self.feature_counts or tuple(sorted({max(1, n // 4), max(1, n // 2), n}))
             params.update(head=self.head, fusion=self.fusion, lead_in=LEAD_FRAMES,
                           feature_counts=tuple(counts),
-                          bin_counts=tuple(self.bin_counts))
+                          bin_counts=tuple(self.bin_counts),
+                          time_bin_counts=tuple(self.time_bin_counts))
         params["kernels"] = tuple(self.kernels)
         return params
 
@@ -177,6 +191,16 @@ class FoldContext:
                                          groups=self.data.train_subjects)
         return self._cache[key]
 
+    def paper_ttsnet(self) -> TTSNetClassifier:
+        """The fold's TTSNet in this project's earlier reading of the paper (:data:`PAPER_READING`),
+        trained on the events without lead-in, as ``--config paper`` does: the old configuration
+        beside the new one on the same folds, so they compare pairwise."""
+        if "paper" not in self._cache:
+            params = replace(self.config, **PAPER_READING).ttsnet_params()
+            self._cache["paper"] = TTSNetClassifier(**params).fit(self.data.train_events,
+                                                                   self.data.train_labels)
+        return self._cache["paper"]
+
 
 class Method(Protocol):
     def predict_at(self, events: Sequence[np.ndarray], tau: float) -> np.ndarray: ...
@@ -184,13 +208,14 @@ class Method(Protocol):
 
 class _TTSNetMethod:
     """A fitted TTSNet in the protocol; it is handed the events with their lead-in
-    (``FoldData.test_context``, see :func:`run_fold`). The first call scores the events at
+    (``FoldData.test_context``, see :func:`run_fold`), except the paper reading, which reads the
+    events alone. The first call scores the events at
     every tau of the protocol at once (one simulation in "prefix" mode)."""
 
-    wants_context = True
-
-    def __init__(self, context: FoldContext, mode: str | None, use_network: bool = True):
-        self.model = context.ttsnet(use_network)
+    def __init__(self, context: FoldContext, mode: str | None, use_network: bool = True,
+                 paper: bool = False):
+        self.model = context.paper_ttsnet() if paper else context.ttsnet(use_network)
+        self.wants_context = not paper
         self.mode = mode
         self.taus = tuple(float(t) for t in context.config.taus)
         self._events, self._scores = None, {}
@@ -214,6 +239,7 @@ METHODS: dict[str, Callable[[FoldContext], Method]] = {
     "ttsnet": lambda ctx: _TTSNetMethod(ctx, None),  # the model's own partial_mode
     "ttsnet-prefix": lambda ctx: _TTSNetMethod(ctx, "prefix"),
     "no-snn": lambda ctx: _TTSNetMethod(ctx, None, use_network=False),  # ablation, issue 11
+    "ttsnet-paper": lambda ctx: _TTSNetMethod(ctx, None, paper=True),  # the old configuration
     "rf-stats": rf_stats_method,  # issue 11 baseline
     "hmm": hmm_method,  # baselines, section VI.C.3
     "ishii": ishii_method,

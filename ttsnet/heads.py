@@ -46,7 +46,10 @@ from ttsnet.thresholds import best_threshold, f1_at
 
 HEADS = ("nystroem", "linear", "rbf-svm")
 FUSIONS = ("feature", "decision")
-N_COMPONENTS = 150  # Nystroem landmarks: enough for ~100-dimensional descriptors, still cheap
+# Nystroem landmarks: more than the descriptor's width (20 networks x 10 bins = 200 columns) so the
+# kernel is approximated well, still cheap (the fit is a 300 x 300 solve). With 150, the inner folds
+# of six default-corpus folds scored 0.599-0.602 mean give-F1; with 300, 0.600-0.612.
+N_COMPONENTS = 300
 # grids: C is a scale (log-spaced); gamma is relative to the descriptor width d (gamma = g / d,
 # scikit-learn's "scale" for standardised features is g = 1). The Nystroem head fixes g = 0.3, a
 # kernel wider than "scale": with g in {0.3, 1} the inner folds chose 0.3 on every fold tried

@@ -83,6 +83,9 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         neurons_per_level: excitatory neurons stimulated per level (5, section V.A).
         n_bins: NHNF histogram bins B (eq. (8); swept in the experiments).
         bin_counts: candidate B for the inner folds to choose from (None: ``n_bins`` only).
+        time_bin_counts: candidate numbers of time spans the NHNF window is cut into, each binned
+            over the neurons (:func:`ttsnet.nhnf.nhnf`), for the inner folds to choose from
+            (None: one span, eq. (8)).
         nhnf_axis: the firing-map axis the NHNF bins, "neuron" or "time" (:mod:`ttsnet.nhnf`).
         nhnf_norm: "window" (eq. (8): spikes per ms of the window) or "total".
         mapping: level-to-neuron mapping, "contiguous" or "random" (:mod:`ttsnet.encoding`).
@@ -121,6 +124,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         "neurons_per_level": [Interval(Integral, 1, None, closed="left")],
         "n_bins": [Interval(Integral, 1, None, closed="left")],
         "bin_counts": ["array-like", None],
+        "time_bin_counts": ["array-like", None],
         "nhnf_axis": [StrOptions(set(AXES))],
         "nhnf_norm": [StrOptions(set(NORMS))],
         "mapping": [StrOptions(set(MAPPINGS))],
@@ -148,6 +152,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
 
     def __init__(self, n_features: int = 10, n_levels: int = 40, neurons_per_level: int = 5,
                  n_bins: int = 10, bin_counts: Sequence[int] | None = None,
+                 time_bin_counts: Sequence[int] | None = None,
                  nhnf_axis: str = "neuron", nhnf_norm: str = "window",
                  mapping: str = "contiguous", head: str = "nystroem", fusion: str = "feature",
                  classifier: str = "svm",
@@ -166,6 +171,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         self.neurons_per_level = neurons_per_level
         self.n_bins = n_bins
         self.bin_counts = bin_counts
+        self.time_bin_counts = time_bin_counts
         self.nhnf_axis = nhnf_axis
         self.nhnf_norm = nhnf_norm
         self.mapping = mapping
@@ -224,8 +230,8 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         self.head_choice_, self.classifier_ = select_head(
             head_builder(self.head, self.random_state), GRIDS[self.head], self._views(responses), y,
             self.train_groups_, [float(t) for t in self.objective_taus], self.cv, self.random_state)
-        descriptors = self._chosen(self._descriptors_of(responses, self.head_choice_.view["n_bins"]))
-        self.train_descriptors_ = np.concatenate([descriptors[t] for t in taus])
+        chosen = self._chosen(responses)
+        self.train_descriptors_ = np.concatenate([chosen[t] for t in taus])
         return self
 
     def _train_taus(self) -> list[float]:
@@ -267,23 +273,33 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
 
     def _views(self, responses: dict) -> list[tuple[dict, dict]]:
         """Candidate descriptor views for the inner folds: every number of bins in
-        ``bin_counts`` x every number of (best-ranked) networks in ``feature_counts``."""
+        ``bin_counts`` x of time spans in ``time_bin_counts`` x of (best-ranked) networks in
+        ``feature_counts``."""
         n = len(self.feature_specs_)
         counts = sorted({min(int(c), n) for c in (self.feature_counts or (n,))})
         if counts[0] < 1:
             raise InputError(f"feature_counts must be positive, got {self.feature_counts!r}")
+        spans = sorted({int(s) for s in (self.time_bin_counts or (1,))})
+        if spans[0] < 1:
+            raise InputError(f"time_bin_counts must be positive, got {self.time_bin_counts!r}")
         views = []
         for n_bins in sorted({int(b) for b in (self.bin_counts or (self.n_bins,))}):
-            descriptors = self._descriptors_of(responses, n_bins)
-            for c in counts:
-                views.append(({"n_bins": n_bins, "n_networks": c, "fusion": self.fusion},
-                              {t: d[:, : c * n_bins] for t, d in descriptors.items()}))
+            for time_bins in spans:
+                descriptors = self._descriptors_of(responses, n_bins, time_bins)
+                width = n_bins * time_bins
+                for c in counts:
+                    views.append(({"n_bins": n_bins, "time_bins": time_bins, "n_networks": c,
+                                   "fusion": self.fusion},
+                                  {t: d[:, : c * width] for t, d in descriptors.items()}))
         return views
 
-    def _chosen(self, descriptors: dict) -> dict:
-        """The columns of the chosen view (its bin count is applied by the caller)."""
+    def _chosen(self, responses: dict) -> dict:
+        """The descriptors of the chosen view: its bins, time spans and networks."""
         view = self.head_choice_.view
-        return {t: d[:, : view["n_networks"] * view["n_bins"]] for t, d in descriptors.items()}
+        time_bins = int(view.get("time_bins", 1))
+        descriptors = self._descriptors_of(responses, view["n_bins"], time_bins)
+        width = view["n_networks"] * view["n_bins"] * time_bins
+        return {t: d[:, :width] for t, d in descriptors.items()}
 
     def _fit_paper_head(self, descriptors: np.ndarray, labels: np.ndarray) -> None:
         self.scaler_ = StandardScaler().fit(descriptors)
@@ -330,8 +346,8 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         return {tau: (spikes, np.array([prefix_length(n, tau) for n in frames]) * self.neurons_per_level)
                 for tau in taus}
 
-    def _descriptors_of(self, responses: dict, n_bins: int) -> dict:
-        return {tau: descriptors_of(spikes, t_end, n_bins, self.nhnf_axis, self.nhnf_norm)
+    def _descriptors_of(self, responses: dict, n_bins: int, time_bins: int = 1) -> dict:
+        return {tau: descriptors_of(spikes, t_end, n_bins, self.nhnf_axis, self.nhnf_norm, time_bins)
                 for tau, (spikes, t_end) in responses.items()}
 
     def _head_descriptors(self, X: list[np.ndarray], taus: Sequence[float], mode: str) -> dict:
@@ -339,7 +355,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         responses = self._responses(X, taus, mode)
         if self.head == "paper":
             return self._descriptors_of(responses, self.n_bins)
-        return self._chosen(self._descriptors_of(responses, self.head_choice_.view["n_bins"]))
+        return self._chosen(responses)
 
     def descriptors(self, X: Sequence[np.ndarray], tau: float = 1.0, mode: str | None = None,
                     n_bins: int | None = None) -> np.ndarray:
@@ -448,7 +464,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
             params[name] = [v if isinstance(v, str) else float(v) for v in params[name]]
         for name in ("train_taus", "selection_taus"):
             params[name] = None if params[name] is None else [float(t) for t in params[name]]
-        for name in ("feature_counts", "bin_counts"):
+        for name in ("feature_counts", "bin_counts", "time_bin_counts"):
             params[name] = None if params[name] is None else [int(c) for c in params[name]]
         params["feature_specs"] = None if self.feature_specs is None else [
             [s.channel, s.filter] for s in self.feature_specs]
@@ -496,7 +512,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         params["objective_taus"] = tuple(params["objective_taus"])
         for name in ("train_taus", "selection_taus"):
             params[name] = None if params[name] is None else tuple(params[name])
-        for name in ("feature_counts", "bin_counts"):
+        for name in ("feature_counts", "bin_counts", "time_bin_counts"):
             params[name] = None if params[name] is None else tuple(params[name])
         if params["feature_specs"] is not None:
             params["feature_specs"] = [filters.FeatureSpec(c, f) for c, f in params["feature_specs"]]
@@ -552,9 +568,11 @@ def _feature_seed(random_state: int, j: int) -> int:
 
 
 def descriptors_of(spikes: list, t_end: np.ndarray, n_bins: int, axis: str = "neuron",
-                   norm: str = "total") -> np.ndarray:
-    """Concatenated NHNF descriptors of the networks' responses (see :meth:`responses`)."""
-    return np.concatenate([nhnf(batch, t_end, n_bins, axis, norm) for batch in spikes], axis=1)
+                   norm: str = "total", time_bins: int = 1) -> np.ndarray:
+    """Concatenated NHNF descriptors of the networks' responses (see :meth:`responses`), one
+    network's ``time_bins * n_bins`` columns after another."""
+    return np.concatenate([nhnf(batch, t_end, n_bins, axis, norm, time_bins) for batch in spikes],
+                          axis=1)
 
 
 def check_events(X, n_channels: int | None, lead_in: int = 0) -> list[np.ndarray]:

@@ -21,6 +21,11 @@ Axes:
 
 (The formulas above show ``norm="total"``; with ``norm="window"`` the denominator is T_end.)
 
+``time_bins`` > 1 (neuron axis only) cuts the window into that many equal spans as well and bins
+the neurons within each, so the descriptor also keeps the order in which the levels were
+visited (a rising cue and a falling one visit the same levels); with ``norm="window"`` each span's
+counts are divided by the span's length. One span is the paper's eq. (8).
+
 The paper names the descriptor without fixing the axis in the text we follow; both are offered
 and compared by ``benchmarks/ttsnet_experiments.py`` (``--only bins``). Descriptors of the M
 networks are concatenated into one feature vector.
@@ -38,12 +43,14 @@ NORMS = ("window", "total")
 
 @njit(cache=True)
 def nhnf_csr(offsets: np.ndarray, times: np.ndarray, neurons: np.ndarray, t_end: np.ndarray,
-             n_bins: int, n_neurons: int, by_time: bool, by_window: bool = False) -> np.ndarray:
+             n_bins: int, n_neurons: int, by_time: bool, by_window: bool = False,
+             time_bins: int = 1) -> np.ndarray:
     """Descriptors of a batch in compressed form: spikes of input i are
     ``times[offsets[i]:offsets[i+1]]`` (ms) and ``neurons[...]``; ``t_end[i]`` is its window (ms).
-    ``by_window``: divide by the window length, else by the window's spike count."""
+    ``by_window``: divide by the window length (per span), else by the window's spike count.
+    ``time_bins`` spans of the window, each with ``n_bins`` neuron bins (neuron axis only)."""
     n_inputs = offsets.shape[0] - 1
-    out = np.zeros((n_inputs, n_bins))
+    out = np.zeros((n_inputs, time_bins * n_bins))
     for i in range(n_inputs):
         end = t_end[i]
         total = 0
@@ -53,23 +60,31 @@ def nhnf_csr(offsets: np.ndarray, times: np.ndarray, neurons: np.ndarray, t_end:
                 if by_time:
                     out[i, (t * n_bins) // end] += 1.0
                 else:
-                    out[i, (neurons[s] * n_bins) // n_neurons] += 1.0
+                    span = (t * time_bins) // end
+                    out[i, span * n_bins + (neurons[s] * n_bins) // n_neurons] += 1.0
                 total += 1
         if by_window:
-            out[i] /= end
+            out[i] *= time_bins / end
         elif total > 0:
             out[i] /= total
     return out
 
 
-def nhnf(batch, t_end, n_bins: int, axis: str = "neuron", norm: str = "total") -> np.ndarray:
-    """NHNF descriptors (n_inputs x n_bins) of a :class:`ttsnet.snn.SpikeBatch`.
+def nhnf(batch, t_end, n_bins: int, axis: str = "neuron", norm: str = "total",
+         time_bins: int = 1) -> np.ndarray:
+    """NHNF descriptors (n_inputs x time_bins * n_bins) of a :class:`ttsnet.snn.SpikeBatch`.
 
     ``t_end`` is one window length in ms or one per input: spikes at or after it are ignored.
     ``norm``: "window" (spikes per ms of the window) or "total" (fractions of the window's spikes).
+    ``time_bins``: equal spans of the window, each binned over the neurons (span-major columns).
     """
     if not isinstance(n_bins, (int, np.integer)) or n_bins < 1:
         raise InputError(f"n_bins must be a positive integer, got {n_bins!r}")
+    if not isinstance(time_bins, (int, np.integer)) or time_bins < 1:
+        raise InputError(f"time_bins must be a positive integer, got {time_bins!r}")
+    if time_bins > 1 and axis != "neuron":
+        raise InputError(f"time_bins > 1 needs axis='neuron' (the time axis is binned already), "
+                         f"got axis={axis!r}")
     if axis not in AXES:
         raise InputError(f"axis must be one of {AXES}, got {axis!r}")
     if norm not in NORMS:
@@ -80,4 +95,4 @@ def nhnf(batch, t_end, n_bins: int, axis: str = "neuron", norm: str = "total") -
         raise InputError("every window length t_end must be at least 1 ms")
     return nhnf_csr(np.asarray(batch.offsets, np.int64), np.asarray(batch.times, np.int64),
                     np.asarray(batch.neurons, np.int64), t_end, int(n_bins), int(batch.n_neurons),
-                    axis == "time", norm == "window")
+                    axis == "time", norm == "window", int(time_bins))

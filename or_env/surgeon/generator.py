@@ -64,17 +64,16 @@ class SyntheticSurgeon:
         to the frames after that first frame at which the name has been said (the utterance's
         end; it may lie past the event's end). Requests missing from it are not named.
         """
-        if isinstance(trial, bool) or not isinstance(trial, (int, np.integer)) or trial < 1:
-            raise InputError(f"trial must be an integer >= 1, got {trial!r}")
-        cfg = self.config
-        style, prefs = self._subject(subject)
-        rng = np.random.default_rng([cfg.seed, self._ids.index(subject) + 1, int(trial), 1])
-        requests = sample_requests(rng, prefs, cfg.grammar)
-        lay = lay_out(rng, cfg.event_frames, cfg.operating_frames, cfg.handover_frames,
-                      cfg.p_second_keep, cfg.keep_margin, subject, int(trial), requests)
-        lat, said = behave(rng, style, self.difficulty, cfg.cues, cfg.distractors, lay, RATE_HZ)
-        signals = self._observe(rng, style, lat, trial_variation=True)
+        rng, lay, lat, said = self._behaviour(subject, trial)
+        signals = self._observe(rng, self._subject(subject)[0], lat, trial_variation=True)
         return Recording(subject, int(trial), signals), lay.events, said
+
+    def latents(self, subject: str, trial: int) -> tuple[Latents, list[Event]]:
+        """The behaviour behind :meth:`trial`'s stream, before any sensor sees it (noise-free,
+        one value a frame for each latent of :class:`or_env.surgeon.behaviour.Latents`), and
+        the trial's events. For analysis only: what the cues could tell at best."""
+        _, lay, lat, _ = self._behaviour(subject, trial)
+        return lat, lay.events
 
     def corpus(self) -> Corpus:
         """All subjects x trials 1..n_trials as a :class:`Corpus`."""
@@ -112,6 +111,19 @@ class SyntheticSurgeon:
         return self._observe(rng, style, lat, trial_variation=False)
 
     # ------------------------------------------------------------------ internals
+    def _behaviour(self, subject: str, trial: int):
+        """The trial's generator (positioned for the sensors), layout, latents and speech."""
+        if isinstance(trial, bool) or not isinstance(trial, (int, np.integer)) or trial < 1:
+            raise InputError(f"trial must be an integer >= 1, got {trial!r}")
+        cfg = self.config
+        style, prefs = self._subject(subject)
+        rng = np.random.default_rng([cfg.seed, self._ids.index(subject) + 1, int(trial), 1])
+        requests = sample_requests(rng, prefs, cfg.grammar)
+        lay = lay_out(rng, cfg.event_frames, cfg.operating_frames, cfg.handover_frames,
+                      cfg.p_second_keep, cfg.keep_margin, subject, int(trial), requests)
+        lat, said = behave(rng, style, self.difficulty, cfg.cues, cfg.distractors, lay, RATE_HZ)
+        return rng, lay, lat, said
+
     def _observe(self, rng, style: SubjectStyle, lat: Latents, trial_variation: bool) -> np.ndarray:
         d = self.difficulty
         return observe(rng, self.config.sensors, style, lat, d.noise_scale, d.dropout_scale,

@@ -41,12 +41,12 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     from ttsnet.corpus import load_corpus
-    from ttsnet.evaluate import DEFAULT_TAUS, EvalConfig, evaluate
+    from ttsnet.evaluate import DEFAULT_TAUS, PAPER_READING, EvalConfig, evaluate
 
     options = dict(methods=args.methods, taus=args.taus or DEFAULT_TAUS, seed=args.seed,
                    head=args.head, fusion=args.fusion, stdp_rule=args.stdp_rule)
     if args.config == "paper":
-        options.update(reading="paper", kernels=EvalConfig.paper_config().kernels)
+        options.update(PAPER_READING)
     config = EvalConfig.quick_config(**options) if args.quick else EvalConfig(**options)
     corpus = load_corpus(args.corpus)
     results = evaluate(corpus, config, n_jobs=args.jobs, backend=args.backend,

@@ -48,6 +48,8 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
                "synthetic surgeon difficulty, calibrated with simple baselines only"),
     Experiment("streaming", "ornurse.experiments.streaming",
                "streaming TTSNet: per-frame latency, memory, detection"),
+    Experiment("ceiling", "ornurse.experiments.ceiling",
+               "what the cues could tell: rf-stats on the sensors and on the behaviour behind them"),
     Experiment("eval_scaling", "ornurse.experiments.eval_scaling",
                "turn-taking evaluation time against corpus size"),
     Experiment("table3", "ornurse.experiments.table3",

@@ -12,12 +12,15 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
+
 from ornurse.experiments.corpora import experiment_corpus, machine
+from ornurse.experiments.paired import paired
 from ttsnet.report import PAPER_TTSNET, f1_table, plot_f1_curves, ranking_table
 
 # The paper shows the baselines only as curves in Fig. 14, without numbers, so only TTSNet's
 # values (ttsnet.report.PAPER_TTSNET) are quoted.
-LABELS = {"ttsnet": "TTSNet", "no-snn": "same pipeline, no network (input level histogram)",
+LABELS = {"ttsnet": "TTSNet", "ttsnet-paper": "TTSNet, earlier reading (--config paper)",
+          "no-snn": "same pipeline, no network (input level histogram)",
           "rf-stats": "random forest on per-channel statistics", "hmm": "HMM",
           "ishii": "Ishii et al. (SVM)", "snn-png": "SNN-PNG"}
 
@@ -25,7 +28,8 @@ LABELS = {"ttsnet": "TTSNet", "no-snn": "same pipeline, no network (input level 
 @dataclass(frozen=True)
 class Figure14Config:
     corpus: Path | None = field(default=None, metadata={"help": "corpus directory (default: the synthetic default corpus)"})
-    methods: tuple[str, ...] = field(default=("ttsnet", "no-snn", "rf-stats", "ishii", "hmm", "snn-png"),
+    methods: tuple[str, ...] = field(default=("ttsnet", "ttsnet-paper", "no-snn", "rf-stats", "ishii",
+                                              "hmm", "snn-png"),
                                      metadata={"help": "methods"})
     quick: bool = field(default=False, metadata={"help": "the evaluation's quick protocol (3 folds)"})
     jobs: int = field(default=1, metadata={"help": "folds run in parallel"})
@@ -51,16 +55,50 @@ def markdown(results: dict) -> str:
     folds = len(next(iter(methods.values()))["folds"])
     lines = [f"`{results.get('command', '')}`", "",
              f"{results['corpus_note']}; {folds} leave-one-subject-out folds, "
-             f"{cfg['n_presentations']} STDP presentations x {cfg['n_features']} networks; scored "
+             f"{cfg['n_presentations']} STDP presentations x {cfg['n_features']} networks (the "
+             f"inner folds choose how many of the best-ranked ones TTSNet uses); scored "
              f"by F1 of give on the first tau of each held-out event (mean over folds). Runtime "
              f"{results['runtime_s']:.0f} s for all methods together ({m['cores']} cores, load "
              f"average {m['load_15min']:.1f} over the last 15 minutes of the run).", "",
              f1_table(methods, LABELS), "",
              "ROC AUC and fraction predicted give (mean over folds; a method that predicts one "
-             "class shows ROC AUC 0.5 and a give rate of 0 or 1):", "", ranking_table(methods, LABELS, taus=("0.1", "0.5", "1.0")), "",
-             "Our numbers come from the synthetic corpus, not the paper's recordings; the paper "
-             "reports its baselines only as curves (Fig. 14), so only TTSNet's values are quoted."]
+             "class shows ROC AUC 0.5 and a give rate of 0 or 1):", "", ranking_table(methods, LABELS, taus=("0.1", "0.5", "1.0")), ""]
+    if "ttsnet" in methods and len(methods) > 1:
+        lines += ["TTSNet against each other method, fold by fold (the same held-out subjects): "
+                  "the difference of the AUC of F1(tau) and of the ROC AUC at tau 0.1 (TTSNet "
+                  "minus the method; mean over folds, folds where TTSNet is ahead, two-sided "
+                  "Wilcoxon signed-rank p):", "", paired_table(methods), ""]
+    lines.append("Our numbers come from the synthetic corpus, not the paper's recordings; the "
+                 "paper reports its baselines only as curves (Fig. 14), so only TTSNet's values "
+                 "are quoted.")
     return "\n".join(lines) + "\n"
+
+
+def paired_table(methods: dict, reference: str = "ttsnet") -> str:
+    """Per-fold paired differences of ``reference`` against every other method (markdown)."""
+    from ttsnet.evaluate import auc
+
+    def per_fold(name: str, what: str) -> dict[str, float]:
+        out = {}
+        for fold in methods[name]["folds"]:
+            if what == "auc":
+                keys = sorted(fold["f1"], key=float)
+                out[fold["subject"]] = auc([float(k) for k in keys], [fold["f1"][k] for k in keys])
+            elif fold.get("roc_auc", {}).get("0.1") is not None:
+                out[fold["subject"]] = fold["roc_auc"]["0.1"]
+        return out
+
+    lines = ["| method | F1(tau) AUC: difference | ahead | p | ROC@0.1: difference | ahead | p |",
+             "|---|---|---|---|---|---|---|"]
+    for name in methods:
+        if name == reference:
+            continue
+        cells = []
+        for what in ("auc", "roc"):
+            result = paired(per_fold(reference, what), per_fold(name, what))
+            cells += ["-", "-", "-"] if result is None else result.cells()
+        lines.append(f"| {LABELS.get(name, name)} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 def write_figure14(results: dict, directory: Path) -> list[Path]:

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from ornurse.experiments.corpora import experiment_corpus, machine
+from ornurse.experiments.paired import paired
 from ttsnet.corpus import Corpus, load_corpus, save_corpus
 from ttsnet.errors import InputError
 from ttsnet.next_instrument import (
@@ -172,6 +173,23 @@ def method_table(results: dict) -> str:
     return "\n".join(lines)
 
 
+def paired_f1_table(results: dict, reference: str = "robot") -> str:
+    """Per-fold weighted-F1 differences of ``reference`` against every other method and the
+    Bayes limit (markdown)."""
+    rows = dict(results["methods"])
+    if "bayes_limit" in results:
+        rows["bayes"] = results["bayes_limit"]["corpus"]
+    mine = {f["subject"]: f["f1"] for f in rows[reference]["folds"]}
+    lines = ["| method | weighted F1: difference | robot ahead | p |", "|---|---|---|---|"]
+    for name, m in rows.items():
+        if name == reference:
+            continue
+        result = paired(mine, {f["subject"]: f["f1"] for f in m["folds"]})
+        cells = ["-", "-", "-"] if result is None else result.cells()
+        lines.append(f"| {LABELS.get(name, name)} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def reliability_markdown(method: dict) -> str:
     """The reliability table of one method: top-1 probability bins against observed accuracy."""
     lines = ["| top-1 probability | requests | mean probability | right |", "|---|---|---|---|"]
@@ -225,6 +243,12 @@ def markdown(results: dict) -> str:
                               for k, n in chosen.items()) + ".", "",
                   "Robot reliability (held-out requests pooled):", "",
                   reliability_markdown(results["methods"]["robot"]), ""]
+    if "robot" in results["methods"]:
+        lines += ["The robot's weighted F1 against the others, fold by fold (the same held-out "
+                  "subjects; robot minus the method, mean over folds, folds where the robot is "
+                  "ahead, two-sided Wilcoxon signed-rank p): a median over 12 folds moves with "
+                  "a few requests, the paired differences show whether a gap is more than that.",
+                  "", paired_f1_table(results), ""]
     if "bayes_limit" in results:
         b = results["bayes_limit"]
         e = b["expected"]

@@ -61,6 +61,20 @@ def test_a_trial_is_deterministic_and_independent_of_other_trials():
     assert ev1 == ev2 and np.array_equal(rec1.signals, rec2.signals, equal_nan=True)
 
 
+def test_latents_are_the_behaviour_behind_a_trials_stream_with_the_same_events():
+    surgeon = SyntheticSurgeon(SurgeonConfig(seed=3))
+    rec, events = surgeon.trial("S02", 2)
+    lat, lat_events = surgeon.latents("S02", 2)
+    assert lat_events == events and lat.n == rec.signals.shape[0]
+    def frames(label):
+        return np.concatenate([np.arange(e.start, e.end) for e in events if e.label == label])
+
+    # the request latent (the label itself) rises inside give events and is off in keep events
+    assert lat.request[frames("give")].mean() > 0.5 and lat.request[frames("keep")].max() == 0.0
+    again, _ = surgeon.trial("S02", 2)  # reading the latents leaves the trial unchanged
+    assert np.array_equal(rec.signals, again.signals, equal_nan=True)
+
+
 def test_different_seeds_give_different_trials():
     r0, _ = SyntheticSurgeon(SurgeonConfig(seed=0)).trial("S01", 1)
     r1, _ = SyntheticSurgeon(SurgeonConfig(seed=1)).trial("S01", 1)

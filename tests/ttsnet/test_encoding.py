@@ -115,8 +115,28 @@ def test_nhnf_prefix_window_ignores_later_spikes():
     assert h.tolist() == [[0.5, 0.5]]
 
 
+def test_nhnf_time_spans_bin_the_neurons_of_each_span_separately_so_order_shows():
+    # spikes (0, 3) and (10, 130) fall in the first half of the 250 ms window, (130, 249) and
+    # (249, 3) in the second: per span, two neuron bins
+    assert nhnf(SPIKES, 250, n_bins=2, time_bins=2).tolist() == [
+        [0.25, 0.25, 0.25, 0.25], [0.0, 0.0, 0.0, 0.0]]
+    early_low = batch([0, 2], [0, 200], [3, 249])  # a low neuron early, a high one late
+    early_high = batch([0, 2], [0, 200], [249, 3])
+    assert nhnf(early_low, 250, n_bins=2).tolist() == nhnf(early_high, 250, n_bins=2).tolist()
+    assert nhnf(early_low, 250, n_bins=2, time_bins=2).tolist() == [[0.5, 0.0, 0.0, 0.5]]
+    assert nhnf(early_high, 250, n_bins=2, time_bins=2).tolist() == [[0.0, 0.5, 0.5, 0.0]]
+
+
+def test_nhnf_time_spans_with_window_norm_give_spikes_per_ms_of_each_span():
+    assert nhnf(SPIKES, 250, n_bins=2, norm="window", time_bins=2).tolist() == [
+        [1 / 125, 1 / 125, 1 / 125, 1 / 125], [0.0, 0.0, 0.0, 0.0]]
+
+
 @pytest.mark.parametrize("kwargs,message", [(dict(n_bins=0), "n_bins must be a positive integer"),
-                                            (dict(n_bins=2, axis="space"), "axis must be one of")])
+                                            (dict(n_bins=2, axis="space"), "axis must be one of"),
+                                            (dict(n_bins=2, time_bins=0), "time_bins must be a positive"),
+                                            (dict(n_bins=2, axis="time", time_bins=2),
+                                             "time_bins > 1 needs axis='neuron'")])
 def test_nhnf_rejects_bad_arguments(kwargs, message):
     with pytest.raises(ValueError, match=message):
         nhnf(SPIKES, 250, **kwargs)

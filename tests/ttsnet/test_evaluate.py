@@ -73,6 +73,15 @@ def test_the_paper_reading_is_this_projects_earlier_configuration():
     assert default["kernels"] == ("RS", "LTS") and default["lead_in"] > 0
 
 
+def test_the_old_configuration_runs_on_the_same_folds_as_the_paper_reading_alone(small_corpus):
+    config = EvalConfig(**dict(TINY, max_folds=1, methods=("ttsnet-paper",)))
+    fold = evaluate(small_corpus, config)["methods"]["ttsnet-paper"]["folds"][0]
+    assert "classifier_params" in fold["fit"] and len(fold["fit"]["features"]) == 10
+    paper = EvalConfig.paper_config(**dict(TINY, max_folds=1, n_features=10))
+    alone = evaluate(small_corpus, paper)["methods"]["ttsnet"]["folds"][0]
+    assert fold["f1"] == alone["f1"] and fold["roc_auc"] == alone["roc_auc"]
+
+
 def test_the_same_seed_gives_the_same_results(small_corpus):
     config = EvalConfig(**dict(TINY, max_folds=1))
     a, b = evaluate(small_corpus, config), evaluate(small_corpus, config)

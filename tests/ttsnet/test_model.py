@@ -66,6 +66,21 @@ def test_inner_folds_choose_bins_and_networks_among_the_candidates():
     assert model.decision_function(X).shape == (len(X),)
 
 
+def test_inner_folds_choose_among_time_spans_and_the_head_reads_the_chosen_spans(tmp_path):
+    X, y = toy_events()
+    groups = np.arange(len(X)) % 4
+    model = TTSNetClassifier(**FAST, time_bin_counts=(1, 3)).fit(X, y, groups=groups)
+    assert {r["time_bins"] for r in model.head_choice_.table} == {1, 3}
+    forced = TTSNetClassifier(**FAST, time_bin_counts=(3,)).fit(X, y, groups=groups)
+    view = forced.head_choice_.view
+    assert view["time_bins"] == 3
+    assert forced.train_descriptors_.shape[1] == view["n_networks"] * view["n_bins"] * 3
+    forced.save(tmp_path / "m")
+    loaded = TTSNetClassifier.load(tmp_path / "m")
+    assert loaded.time_bin_counts == (3,)
+    assert np.array_equal(forced.decision_function(X, tau=0.5), loaded.decision_function(X, tau=0.5))
+
+
 def test_decision_fusion_scores_are_the_mean_of_one_head_per_network(tmp_path):
     X, y = toy_events()
     groups = np.arange(len(X)) % 4
@@ -274,6 +289,7 @@ def test_tau_outside_unit_interval_is_rejected(fitted, tau):
     ("partial_mode", "middle", "'partial_mode' parameter of TTSNetClassifier must be a str among"),
     ("n_bins", 0, r"'n_bins' parameter of TTSNetClassifier must be an int in the range \[1, inf\)"),
     ("stdp_rule", "hebb", "'stdp_rule' parameter of TTSNetClassifier must be a str among"),
+    ("time_bin_counts", (0, 2), "time_bin_counts must be positive"),
 ])
 def test_bad_parameters_are_rejected_at_fit(param, value, message):
     X, y = toy_events(10)
