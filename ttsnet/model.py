@@ -358,11 +358,12 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         return self._chosen(responses)
 
     def descriptors(self, X: Sequence[np.ndarray], tau: float = 1.0, mode: str | None = None,
-                    n_bins: int | None = None) -> np.ndarray:
-        """NHNF descriptors (n_events x n_features * n_bins) of the first ``tau`` of each event."""
+                    n_bins: int | None = None, time_bins: int = 1) -> np.ndarray:
+        """NHNF descriptors (n_events x n_features * time_bins * n_bins) of the first ``tau`` of
+        each event (the head reads the first networks' columns at its chosen view)."""
         spikes, t_end = self.responses(X, tau, mode)
         return descriptors_of(spikes, t_end, self.n_bins if n_bins is None else n_bins,
-                              self.nhnf_axis, self.nhnf_norm)
+                              self.nhnf_axis, self.nhnf_norm, time_bins)
 
     # --------------------------------------------------------------- prediction
     def decision_at(self, X: Sequence[np.ndarray], taus: Sequence[float],

@@ -75,6 +75,9 @@ def test_inner_folds_choose_among_time_spans_and_the_head_reads_the_chosen_spans
     view = forced.head_choice_.view
     assert view["time_bins"] == 3
     assert forced.train_descriptors_.shape[1] == view["n_networks"] * view["n_bins"] * 3
+    d = forced.descriptors(X, tau=1.0, n_bins=view["n_bins"], time_bins=3)
+    n_train = len(X)  # the stored rows run tau by tau; tau 1.0 is the last block
+    assert np.allclose(d[:, :forced.train_descriptors_.shape[1]], forced.train_descriptors_[-n_train:])
     forced.save(tmp_path / "m")
     loaded = TTSNetClassifier.load(tmp_path / "m")
     assert loaded.time_bin_counts == (3,)
