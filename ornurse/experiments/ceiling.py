@@ -73,8 +73,9 @@ def markdown(results: dict) -> str:
     cfg = results["config"]
     lines = [f"`{results.get('command', '')}`", "",
              f"Synthetic corpus (SurgeonConfig(seed={cfg['seed']}, difficulty="
-             f"{cfg['difficulty']!r}): {results['events']} events), 12 leave-one-subject-out "
-             f"folds, the evaluation's protocol; the same learner on the sensors and on the "
+             f"{cfg['difficulty']!r}): {results['events']} events), "
+             f"{len(results['views']['sensors']['folds'])} leave-one-subject-out folds, the "
+             f"evaluation's protocol; the same learner on the sensors and on the "
              f"behaviour behind them (latents: {', '.join(results['channels']['latents'])}; "
              f"left out: {', '.join(LEFT_OUT)}, the label itself). F1 of give, mean over folds:",
              "", f1_table(results["views"], labels, paper=None), "",

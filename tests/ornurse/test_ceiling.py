@@ -17,3 +17,16 @@ def test_the_latent_corpus_has_the_same_events_and_no_label_latent():
         assert lat.shape == (rec.signals.shape[0], len(latents.channels))
         assert np.all(np.isfinite(lat))
     latents.validate()
+
+
+def test_the_ceiling_report_counts_the_folds_it_ran():
+    from ornurse.experiments.ceiling import markdown
+
+    curve = {"f1": {"0.1": 0.5, "1.0": 0.7}, "auc": 0.6, "roc_auc": {"0.1": 0.6, "0.5": 0.7, "1.0": 0.8},
+             "give_rate": {"0.1": 0.5, "0.5": 0.5, "1.0": 0.5},
+             "folds": [{"subject": "S01"}, {"subject": "S02"}, {"subject": "S03"}]}
+    results = {"config": {"seed": 0, "difficulty": "default"}, "events": 10,
+               "channels": {"sensors": ["a"], "latents": ["yaw", "lift"]},
+               "views": {"sensors": curve, "latents": curve}}
+    text = markdown(results)
+    assert "3 leave-one-subject-out folds" in text and "rf-stats on the 2 behaviour latents" in text
