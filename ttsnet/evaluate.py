@@ -9,10 +9,10 @@ the F1 of the give class, the ROC AUC of its give score and the fraction of even
 give (``give_rate``); the AUC of the F1(tau) curve (eq. (11)) summarises a method.
 
 Events reach the methods preprocessed (causal fill, EWMA, z-score with the training subjects'
-statistics, applied to the whole recording) and cut from the stream; TTSNet-family methods (``ttsnet``, ``no-snn``, ``snn-png``) get each event
-with :data:`ttsnet.filters.LEAD_FRAMES` frames of the stream before it (``*_context``), which
-their causal filters read as history; the first frame of the recording is repeated where the
-recording starts later than that.
+statistics, applied to the whole recording) and cut from the stream; TTSNet-family methods
+(``ttsnet``, ``no-snn``, ``snn-png``) get each event with :data:`ttsnet.filters.LEAD_FRAMES`
+frames of the stream before it (``*_context``), which their causal filters read as history; the
+first frame of the recording is repeated where the recording starts later than that.
 
 Methods are registered in :data:`METHODS` by name; a method is a factory taking the fold's
 :class:`FoldContext` and returning an object with ``predict_at(events, tau) -> labels`` and,

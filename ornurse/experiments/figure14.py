@@ -14,7 +14,7 @@ from pathlib import Path
 
 
 from ornurse.experiments.corpora import experiment_corpus, machine
-from ornurse.experiments.paired import paired
+from ornurse.experiments.paired import paired_cells
 from ttsnet.report import PAPER_TTSNET, f1_table, plot_f1_curves, ranking_table
 
 # The paper shows the baselines only as curves in Fig. 14, without numbers, so only TTSNet's
@@ -93,10 +93,8 @@ def paired_table(methods: dict, reference: str = "ttsnet") -> str:
     for name in methods:
         if name == reference:
             continue
-        cells = []
-        for what in ("auc", "roc"):
-            result = paired(per_fold(reference, what), per_fold(name, what))
-            cells += ["-", "-", "-"] if result is None else result.cells()
+        cells = [c for what in ("auc", "roc")
+                 for c in paired_cells(per_fold(reference, what), per_fold(name, what))]
         lines.append(f"| {LABELS.get(name, name)} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 

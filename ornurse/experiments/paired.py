@@ -32,3 +32,10 @@ def paired(a: Mapping[str, float], b: Mapping[str, float]) -> Paired | None:
     d = np.array([a[s] - b[s] for s in common], dtype=float)
     p = float(wilcoxon(d).pvalue) if np.any(d != 0) else 1.0
     return Paired(float(d.mean()), int(np.sum(d > 0)), d.size, p)
+
+
+def paired_cells(a: Mapping[str, float], b: Mapping[str, float]) -> list[str]:
+    """The markdown cells of :func:`paired` (difference, folds ahead, p), dashes when there are
+    fewer than two common subjects."""
+    result = paired(a, b)
+    return ["-", "-", "-"] if result is None else result.cells()

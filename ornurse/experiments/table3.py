@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from ornurse.experiments.corpora import experiment_corpus, machine
-from ornurse.experiments.paired import paired
+from ornurse.experiments.paired import paired_cells
 from ttsnet.corpus import Corpus, load_corpus, save_corpus
 from ttsnet.errors import InputError
 from ttsnet.next_instrument import (
@@ -184,8 +184,7 @@ def paired_f1_table(results: dict, reference: str = "robot") -> str:
     for name, m in rows.items():
         if name == reference:
             continue
-        result = paired(mine, {f["subject"]: f["f1"] for f in m["folds"]})
-        cells = ["-", "-", "-"] if result is None else result.cells()
+        cells = paired_cells(mine, {f["subject"]: f["f1"] for f in m["folds"]})
         lines.append(f"| {LABELS.get(name, name)} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
