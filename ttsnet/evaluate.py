@@ -26,6 +26,7 @@ filters, RS+FS, ...), for comparison.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import asdict, dataclass, field, replace
 from typing import Callable, Protocol, Sequence
@@ -48,6 +49,14 @@ from ttsnet.errors import ConfigError, InputError
 
 DEFAULT_TAUS = tuple(round(0.1 * k, 1) for k in range(1, 11))  # section VI.C: 10 % ... 100 %
 READINGS = ("issue11", "paper")
+# The stimulus current of the default reading. With the paper's I = 20 for 1 ms (section IV.B)
+# only 13-18 % of the stimulations make their neuron spike within 5 ms (one frame), so the
+# network drops most of its input as such (issue 11, item 9); with 60, 59-98 % do
+# (benchmarks/stdp_convergence.py, the fold holding out S01, per network). Chosen by the
+# inner folds' own objective (mean give-F1 over tau 0.1-0.3) on six folds of the default corpus
+# (S01, S03, ..., S11), with everything else at the defaults: I = 20 / 40 / 60 / 100 scored
+# 0.607 / 0.613 / 0.616 / 0.613 (mean over the six folds' inner selections).
+I_STIM = 60.0
 # EvalConfig fields of the paper reading (``--config paper``): m = 10 networks (section VI.B)
 PAPER_READING = dict(reading="paper", kernels=tuple(PAPER_PARAMS["kernels"]), n_features=10,
                      feature_counts=None)
@@ -67,6 +76,9 @@ class EvalConfig:
     classifier: str = "svm"  # base classifier of the paper reading's head
     kernels: tuple[str, str] = ("RS", "LTS")  # the pair the paper uses for Figs. 14-15 (after Fig. 13)
     n_presentations: int = 3600  # 3600 x 250 ms of STDP per network (section V.B.1)
+    # current of one 1 ms stimulation (TTSNetClassifier.i_stim; I_STIM says why not the paper's
+    # 20); the paper reading keeps 20
+    i_stim: float = I_STIM
     max_folds: int | None = None  # None: every subject is held out once
     quick: bool = False
     reading: str = "issue11"  # "paper": this project's earlier reading (PAPER_PARAMS)
@@ -111,6 +123,7 @@ class EvalConfig:
             n = self.n_features
             counts = self.feature_counts or tuple(sorted({max(1, n // 4), max(1, n // 2), n}))
             params.update(head=self.head, fusion=self.fusion, lead_in=LEAD_FRAMES,
+                          i_stim=float(self.i_stim),
                           feature_counts=tuple(counts),
                           bin_counts=tuple(self.bin_counts),
                           time_bin_counts=tuple(self.time_bin_counts))
@@ -132,6 +145,12 @@ class EvalConfig:
             raise ConfigError("taus: at least one tau is needed")
         for tau in self.taus:
             prefix_length(1, tau)
+        if not (isinstance(self.i_stim, (int, float)) and math.isfinite(self.i_stim)
+                and self.i_stim > 0):
+            raise ConfigError(f"i_stim must be a finite current > 0, got {self.i_stim!r}")
+        if self.reading == "paper" and self.i_stim != I_STIM:
+            raise ConfigError("i_stim applies to the default reading; the paper reading "
+                              "stimulates with the paper's 20 (section IV.B)")
         if self.max_folds is not None and self.max_folds < 1:
             raise ConfigError(f"max_folds must be >= 1 or None, got {self.max_folds}")
         if self.reading not in READINGS:
@@ -196,7 +215,8 @@ class FoldContext:
         trained on the events without lead-in, as ``--config paper`` does: the old configuration
         beside the new one on the same folds, so they compare pairwise."""
         if "paper" not in self._cache:
-            params = replace(self.config, **PAPER_READING).ttsnet_params()
+            # the paper reading stimulates with the paper's current, whatever this run's i_stim
+            params = replace(self.config, **PAPER_READING, i_stim=I_STIM).ttsnet_params()
             self._cache["paper"] = TTSNetClassifier(**params).fit(self.data.train_events,
                                                                    self.data.train_labels)
         return self._cache["paper"]

@@ -38,7 +38,7 @@ eq. (8) divided by the spike count, RS+FS, full-event training, Platt + argmax).
 from __future__ import annotations
 
 import json
-from numbers import Integral
+from numbers import Integral, Real
 from pathlib import Path
 from typing import Sequence
 
@@ -97,6 +97,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         kernels: (excitatory, inhibitory) Izhikevich kernels (Table 1); RS-LTS, the pair the paper
             uses for Figs. 14 and 15.
         n_presentations: STDP training presentations per network (3600 x 250 ms, section V.B.1).
+        i_stim: current a stimulated neuron receives for its 1 ms step (20, section IV.B).
         stdp_rule: "pair" (the paper, section V.B.1) or "reference" (Izhikevich's reference
             code: nearest-spike traces, a derivative applied once a second with a drift;
             :class:`ttsnet.snn.STDPConfig`).
@@ -133,6 +134,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         "classifier": [StrOptions(set(CLASSIFIERS))],
         "kernels": [tuple, list],
         "n_presentations": [Interval(Integral, 1, None, closed="left")],
+        "i_stim": [Interval(Real, 0, None, closed="neither")],
         "stdp_rule": [StrOptions(set(STDP_RULES))],
         "t_ms": [Interval(Integral, 1, None, closed="left")],
         "partial_mode": [StrOptions(set(PARTIAL_MODES))],
@@ -157,7 +159,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
                  mapping: str = "contiguous", head: str = "nystroem", fusion: str = "feature",
                  classifier: str = "svm",
                  kernels: tuple[str, str] = ("RS", "LTS"), n_presentations: int = 3600,
-                 stdp_rule: str = "pair",
+                 i_stim: float = 20.0, stdp_rule: str = "pair",
                  t_ms: int = 250, partial_mode: str = "prefix",
                  train_taus: Sequence[float] | None = DEFAULT_TRAIN_TAUS,
                  objective_taus: Sequence[float] = OBJECTIVE_TAUS,
@@ -180,6 +182,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         self.classifier = classifier
         self.kernels = kernels
         self.n_presentations = n_presentations
+        self.i_stim = i_stim
         self.stdp_rule = stdp_rule
         self.t_ms = t_ms
         self.partial_mode = partial_mode
@@ -267,7 +270,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
                 self.networks_.append(net)
 
     def _snn_config(self) -> SNNConfig:
-        return SNNConfig(kernels=tuple(self.kernels), t_ms=self.t_ms,
+        return SNNConfig(kernels=tuple(self.kernels), t_ms=self.t_ms, i_stim=float(self.i_stim),
                          stdp=STDPConfig(rule=self.stdp_rule),
                          n_presentations=self.n_presentations)
 

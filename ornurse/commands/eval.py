@@ -35,6 +35,9 @@ def register(subparsers) -> None:
     p.add_argument("--stdp-rule", choices=("pair", "reference"), default="pair",
                    help="STDP of the networks: the paper's pair rule (default) or Izhikevich's "
                         "reference code (nearest-spike traces, weights updated once a second)")
+    p.add_argument("--i-stim", type=float, default=None,
+                   help="current of one 1 ms stimulation in the default configuration (default "
+                        "ttsnet.evaluate.I_STIM, 60; the paper's is 20)")
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=run)
 
@@ -45,6 +48,8 @@ def run(args) -> int:
 
     options = dict(methods=args.methods, taus=args.taus or DEFAULT_TAUS, seed=args.seed,
                    head=args.head, fusion=args.fusion, stdp_rule=args.stdp_rule)
+    if args.i_stim is not None:
+        options["i_stim"] = args.i_stim
     if args.config == "paper":
         options.update(PAPER_READING)
     config = EvalConfig.quick_config(**options) if args.quick else EvalConfig(**options)

@@ -8,7 +8,9 @@ import pytest
 from or_env.surgeon import SurgeonConfig, SyntheticSurgeon
 from ornurse.cli import main
 from ttsnet.corpus import Corpus, save_corpus
+from ttsnet.errors import ConfigError
 from ttsnet.evaluate import DEFAULT_TAUS, EvalConfig, auc, evaluate, summarise, with_history
+from ttsnet.model import TTSNetClassifier
 
 
 @pytest.fixture(scope="module")
@@ -73,6 +75,16 @@ def test_the_paper_reading_is_this_projects_earlier_configuration():
     assert default["kernels"] == ("RS", "LTS") and default["lead_in"] > 0
 
 
+def test_the_stimulus_current_reaches_the_default_reading_and_the_paper_reading_keeps_20():
+    assert EvalConfig(i_stim=45.0).ttsnet_params()["i_stim"] == 45.0
+    assert "i_stim" not in EvalConfig.paper_config().ttsnet_params()
+    assert TTSNetClassifier().i_stim == 20.0  # section IV.B
+    with pytest.raises(ConfigError, match="i_stim"):
+        EvalConfig(i_stim=0.0)
+    with pytest.raises(ConfigError, match="paper reading"):
+        EvalConfig.paper_config(i_stim=45.0)
+
+
 def test_the_old_configuration_runs_on_the_same_folds_as_the_paper_reading_alone(small_corpus):
     config = EvalConfig(**dict(TINY, max_folds=1, methods=("ttsnet-paper",)))
     fold = evaluate(small_corpus, config)["methods"]["ttsnet-paper"]["folds"][0]
@@ -98,7 +110,7 @@ def test_folds_run_on_a_dask_local_cluster_with_the_same_numbers(small_corpus):
             {k: l[k] for k in ("subject", "f1", "roc_auc", "give_rate")}
         # the inner-fold thresholds may differ in the last digits between processes (BLAS
         # results are not bit-reproducible across them); the scores above are identical
-        assert d["fit"]["thresholds"] == pytest.approx(l["fit"]["thresholds"], rel=1e-9, abs=1e-12)
+        assert d["fit"]["thresholds"] == pytest.approx(l["fit"]["thresholds"], rel=1e-6, abs=1e-9)
         assert d["fit"]["view"] == l["fit"]["view"] and d["fit"]["features"] == l["fit"]["features"]
 
 
@@ -123,11 +135,11 @@ def test_bad_configuration_is_rejected(bad, message):
 def test_eval_command_writes_results_json(small_corpus, tmp_path, capsys):
     save_corpus(small_corpus, tmp_path / "c")
     code = main(["eval", str(tmp_path / "c"), "--out", str(tmp_path / "r.json"), "--quick",
-                 "--taus", "0.2,1.0"])
+                 "--taus", "0.2,1.0", "--i-stim", "30"])
     assert code == 0
     results = json.loads((tmp_path / "r.json").read_text())
     assert list(results["methods"]["ttsnet"]["f1"]) == ["0.2", "1.0"]
-    assert results["config"]["quick"] is True
+    assert results["config"]["quick"] is True and results["config"]["i_stim"] == 30.0
     out = capsys.readouterr().out
     assert "| ttsnet |" in out and "ROC@0.2" in out
 

@@ -66,6 +66,20 @@ def test_inner_folds_choose_bins_and_networks_among_the_candidates():
     assert model.decision_function(X).shape == (len(X),)
 
 
+def test_the_stimulus_current_drives_every_network_and_survives_save_and_load(tmp_path):
+    X, y = toy_events()
+    groups = np.arange(len(X)) % 4
+    weak = TTSNetClassifier(**FAST).fit(X, y, groups=groups)
+    strong = TTSNetClassifier(**FAST, i_stim=60.0).fit(X, y, groups=groups)
+    assert {net.config.i_stim for net in strong.networks_} == {60.0}
+    spikes = [sum(int(b.counts().sum()) for b in m.responses(X, 1.0)[0]) for m in (weak, strong)]
+    assert spikes[1] > spikes[0]  # a stronger stimulus fires the stimulated neurons more often
+    strong.save(tmp_path / "m")
+    loaded = TTSNetClassifier.load(tmp_path / "m")
+    assert loaded.i_stim == 60.0
+    assert np.array_equal(loaded.decision_function(X, tau=0.5), strong.decision_function(X, tau=0.5))
+
+
 def test_inner_folds_choose_among_time_spans_and_the_head_reads_the_chosen_spans(tmp_path):
     X, y = toy_events()
     groups = np.arange(len(X)) % 4
