@@ -230,10 +230,12 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
             self._fit_paper_head(self.train_descriptors_, self.train_labels_)
             return self
         self.train_groups_ = None if groups is None else np.asarray(groups)
+        views = self._views(responses)
         self.head_choice_, self.classifier_ = select_head(
-            head_builder(self.head, self.random_state), GRIDS[self.head], self._views(responses), y,
+            head_builder(self.head, self.random_state), GRIDS[self.head], views, y,
             self.train_groups_, [float(t) for t in self.objective_taus], self.cv, self.random_state)
-        chosen = self._chosen(responses)
+        # the chosen view's descriptors are among the candidates already (its view adds a layout)
+        chosen = next(d for v, d in views if all(self.head_choice_.view[k] == x for k, x in v.items()))
         self.train_descriptors_ = np.concatenate([chosen[t] for t in taus])
         return self
 
