@@ -83,6 +83,9 @@ class EvalConfig:
     quick: bool = False
     reading: str = "issue11"  # "paper": this project's earlier reading (PAPER_PARAMS)
     head: str = "nystroem"  # TTSNet's decision head (ttsnet.heads), issue11 reading
+    # heads that may answer single training fractions instead, where the inner folds' give-F1 at
+    # that fraction says so (TTSNetClassifier.tau_heads); () for none; the paper reading has none
+    tau_heads: tuple[str, ...] = ("trees",)
     fusion: str = "feature"  # the networks' fusion (paper section V.A): "feature" or "decision"
     stdp_rule: str = "pair"  # the paper's pair STDP, or "reference" (Izhikevich's reference code)
     # candidate numbers of networks the inner folds choose from; None: a quarter, half and all
@@ -122,7 +125,8 @@ class EvalConfig:
         else:
             n = self.n_features
             counts = self.feature_counts or tuple(sorted({max(1, n // 4), max(1, n // 2), n}))
-            params.update(head=self.head, fusion=self.fusion, lead_in=LEAD_FRAMES,
+            params.update(head=self.head, tau_heads=tuple(self.tau_heads), fusion=self.fusion,
+                          lead_in=LEAD_FRAMES,
                           i_stim=float(self.i_stim),
                           feature_counts=tuple(counts),
                           bin_counts=tuple(self.bin_counts),
@@ -157,6 +161,9 @@ class EvalConfig:
             raise ConfigError(f"reading must be one of {READINGS}, got {self.reading!r}")
         if self.head not in HEADS:
             raise ConfigError(f"head must be one of {HEADS}, got {self.head!r}")
+        unknown = [h for h in self.tau_heads if h not in HEADS]
+        if unknown:
+            raise ConfigError(f"tau_heads: unknown heads {unknown}; known: {list(HEADS)}")
         if self.stdp_rule not in STDP_RULES:
             raise ConfigError(f"stdp_rule must be one of {STDP_RULES}, got {self.stdp_rule!r}")
         if self.fusion not in FUSIONS:

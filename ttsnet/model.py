@@ -18,9 +18,10 @@ just before the event, used only to warm the causal filters up), turn labels (1 
    (:mod:`ttsnet.heads`) is trained on the descriptors of every training event's first ``tau``
    for each of ``train_taus``; head parameters, the number of networks used (``feature_counts``)
    and one decision threshold per training tau are chosen on inner folds (``GroupKFold`` by
-   subject) for the mean give-F1 over ``objective_taus``. ``head="paper"`` is this project's
-   earlier reading instead: a grid-searched ``classifier`` (stratified folds over events),
-   Platt scaling and argmax.
+   subject) for the mean give-F1 over ``objective_taus``; a head kind of ``tau_heads``, alone
+   or blended with the chosen head, then answers a single training tau instead where its inner
+   give-F1 at that tau is higher. ``head="paper"`` is this project's earlier reading instead: a
+   grid-searched ``classifier`` (stratified folds over events), Platt scaling and argmax.
 
 Early prediction from the first fraction ``tau`` of an event has two modes:
 
@@ -66,7 +67,7 @@ FILTER_MODES = ("causal", "centred")
 # early decision is the point, and the full event
 DEFAULT_TRAIN_TAUS = (0.1, 0.2, 0.3, 0.5, 0.7, 1.0)
 OBJECTIVE_TAUS = (0.1, 0.2, 0.3)  # issue 11: inner folds maximise mean give-F1 over these
-_FORMAT_VERSION = 2
+_FORMAT_VERSION = 3
 
 # This project's earlier reading of the paper (``ttsnet eval --config paper``).
 PAPER_PARAMS = dict(kernels=("RS", "FS"), mapping="random", nhnf_norm="total", head="paper",
@@ -90,6 +91,10 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         nhnf_norm: "window" (eq. (8): spikes per ms of the window) or "total".
         mapping: level-to-neuron mapping, "contiguous" or "random" (:mod:`ttsnet.encoding`).
         head: decision head, one of :data:`ttsnet.heads.HEADS` or "paper".
+        tau_heads: head kinds (of :data:`ttsnet.heads.HEADS`) that may answer single training
+            fractions instead of ``head``, alone or blended with it, where their inner-fold
+            give-F1 at that fraction is higher (:func:`ttsnet.heads.select_head`); None:
+            ``head`` answers every fraction.
         fusion: how the networks are combined (paper section V.A): "feature" (one head on the
             concatenated descriptors) or "decision" (one head per network, their scores
             averaged; not with ``head="paper"``).
@@ -130,6 +135,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         "nhnf_norm": [StrOptions(set(NORMS))],
         "mapping": [StrOptions(set(MAPPINGS))],
         "head": [StrOptions(set(HEADS) | {"paper"})],
+        "tau_heads": ["array-like", None],
         "fusion": [StrOptions(set(FUSIONS))],
         "classifier": [StrOptions(set(CLASSIFIERS))],
         "kernels": [tuple, list],
@@ -156,7 +162,8 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
                  n_bins: int = 10, bin_counts: Sequence[int] | None = None,
                  time_bin_counts: Sequence[int] | None = None,
                  nhnf_axis: str = "neuron", nhnf_norm: str = "window",
-                 mapping: str = "contiguous", head: str = "nystroem", fusion: str = "feature",
+                 mapping: str = "contiguous", head: str = "nystroem",
+                 tau_heads: Sequence[str] | None = None, fusion: str = "feature",
                  classifier: str = "svm",
                  kernels: tuple[str, str] = ("RS", "LTS"), n_presentations: int = 3600,
                  i_stim: float = 20.0, stdp_rule: str = "pair",
@@ -178,6 +185,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         self.nhnf_norm = nhnf_norm
         self.mapping = mapping
         self.head = head
+        self.tau_heads = tau_heads
         self.fusion = fusion
         self.classifier = classifier
         self.kernels = kernels
@@ -210,6 +218,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         if self.head == "paper" and self.fusion != "feature":
             raise InputError(f"fusion={self.fusion!r} needs one of the heads {HEADS}; "
                              "head='paper' fuses features only")
+        challengers = self._challengers()
         taus = self._train_taus()
         for tau in list(taus) + [float(t) for t in self.objective_taus] + list(self.selection_taus or ()):
             prefix_length(1, float(tau))
@@ -233,11 +242,23 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         views = self._views(responses)
         self.head_choice_, self.classifier_ = select_head(
             head_builder(self.head, self.random_state), GRIDS[self.head], views, y,
-            self.train_groups_, [float(t) for t in self.objective_taus], self.cv, self.random_state)
+            self.train_groups_, [float(t) for t in self.objective_taus], self.cv, self.random_state,
+            challengers=challengers)
         # the chosen view's descriptors are among the candidates already (its view adds a layout)
         chosen = next(d for v, d in views if all(self.head_choice_.view[k] == x for k, x in v.items()))
         self.train_descriptors_ = np.concatenate([chosen[t] for t in taus])
         return self
+
+    def _challengers(self) -> list[tuple]:
+        """The per-tau challengers of ``tau_heads``: (kind, builder, grid)."""
+        names = [] if self.tau_heads is None else list(self.tau_heads)
+        unknown = [n for n in names if n not in HEADS]
+        if unknown:
+            raise InputError(f"tau_heads: unknown heads {unknown}; known: {list(HEADS)}")
+        if names and self.head == "paper":
+            raise InputError("tau_heads needs one of the thresholded heads "
+                             f"{HEADS}; head='paper' decides by Platt probabilities")
+        return [(n, head_builder(n, self.random_state), GRIDS[n]) for n in names]
 
     def _train_taus(self) -> list[float]:
         return sorted({1.0} if self.train_taus is None else {float(t) for t in self.train_taus})
@@ -456,6 +477,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
             c = self.head_choice_
             report.update(head_params=jsonable(c.params), view=jsonable(c.view),
                           inner_f1=c.inner_f1,
+                          tau_heads={f"{t:.2f}": jsonable(h) for t, h in sorted(c.per_tau.items())},
                           thresholds={f"{t:.2f}": float(v) for t, v in c.thresholds.items()})
         return report
 
@@ -470,6 +492,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
             params[name] = [v if isinstance(v, str) else float(v) for v in params[name]]
         for name in ("train_taus", "selection_taus"):
             params[name] = None if params[name] is None else [float(t) for t in params[name]]
+        params["tau_heads"] = None if self.tau_heads is None else [str(h) for h in self.tau_heads]
         for name in ("feature_counts", "bin_counts", "time_bin_counts"):
             params[name] = None if params[name] is None else [int(c) for c in params[name]]
         params["feature_specs"] = None if self.feature_specs is None else [
@@ -487,7 +510,8 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
             c = self.head_choice_
             meta["head_choice"] = {"params": jsonable(c.params), "view": jsonable(c.view),
                                    "inner_f1": c.inner_f1,
-                                   "thresholds": [[t, v] for t, v in c.thresholds.items()]}
+                                   "thresholds": [[t, v] for t, v in c.thresholds.items()],
+                                   "per_tau": [[t, jsonable(h)] for t, h in c.per_tau.items()]}
         (directory / "model.json").write_text(json.dumps(meta, indent=2))
         arrays = dict(low=self.quantizer_.low_, high=self.quantizer_.high_,
                       groups=np.stack(self.groups_), descriptors=self.train_descriptors_,
@@ -516,7 +540,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         params = dict(meta["params"])
         params["kernels"] = tuple(params["kernels"])
         params["objective_taus"] = tuple(params["objective_taus"])
-        for name in ("train_taus", "selection_taus"):
+        for name in ("train_taus", "selection_taus", "tau_heads"):
             params[name] = None if params[name] is None else tuple(params[name])
         for name in ("feature_counts", "bin_counts", "time_bin_counts"):
             params[name] = None if params[name] is None else tuple(params[name])
@@ -547,14 +571,16 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
             c = meta["head_choice"]
             model.head_choice_ = HeadChoice(c["params"], c["view"],
                                             {float(t): float(v) for t, v in c["thresholds"]},
-                                            c["inner_f1"], [])
+                                            c["inner_f1"], [],
+                                            {float(t): h for t, h in c["per_tau"]})
             taus = model._train_taus()
             n = descriptors.shape[0] // len(taus)
             per_tau = {t: descriptors[k * n:(k + 1) * n] for k, t in enumerate(taus)}
             model.train_groups_ = event_groups
             model.classifier_ = refit_ensemble(head_builder(model.head, model.random_state),
                                                model.head_choice_, per_tau, labels[:n],
-                                               model.train_groups_, model.cv, model.random_state)
+                                               model.train_groups_, model.cv, model.random_state,
+                                               {name: b for name, b, _ in model._challengers()})
         return model
 
 

@@ -7,6 +7,9 @@ from pathlib import Path
 
 from ornurse.commands import comma_floats, comma_names, help_text, writable_file
 
+# ttsnet.heads.HEADS, spelled out so that parsing the command line imports no model code
+HEADS = ("nystroem", "linear", "rbf-svm", "trees")
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("eval", help="leave-one-subject-out F1(tau) of turn-taking methods",
@@ -26,8 +29,13 @@ def register(subparsers) -> None:
     p.add_argument("--config", choices=("default", "paper"), default="default",
                    help="default: causal, prefix-trained TTSNet chosen on inner folds (issue 11); "
                         "paper: this project's earlier reading (full-event training, Platt + argmax)")
-    p.add_argument("--head", choices=("nystroem", "linear", "rbf-svm"), default="nystroem",
+    p.add_argument("--head", choices=HEADS, default="nystroem",
                    help="TTSNet's decision head in the default configuration (default nystroem)")
+    p.add_argument("--tau-heads", nargs="*", choices=HEADS,
+                   default=None, metavar="HEAD",
+                   help="heads that may answer single training fractions instead of --head, where "
+                        "the inner folds' give-F1 at that fraction is higher (default: trees; "
+                        "give the option alone for none)")
     p.add_argument("--fusion", choices=("feature", "decision"), default="feature",
                    help="how the networks are combined (paper section V.A): one head on their "
                         "concatenated descriptors (feature, default) or one head per network, "
@@ -50,6 +58,8 @@ def run(args) -> int:
                    head=args.head, fusion=args.fusion, stdp_rule=args.stdp_rule)
     if args.i_stim is not None:
         options["i_stim"] = args.i_stim
+    if args.tau_heads is not None:
+        options["tau_heads"] = tuple(args.tau_heads)
     if args.config == "paper":
         options.update(PAPER_READING)
     config = EvalConfig.quick_config(**options) if args.quick else EvalConfig(**options)

@@ -68,6 +68,11 @@ def markdown(results: dict) -> str:
                   "the difference of the AUC of F1(tau) and of the ROC AUC at tau 0.1 (TTSNet "
                   "minus the method; mean over folds, folds where TTSNet is ahead, two-sided "
                   "Wilcoxon signed-rank p):", "", paired_table(methods), ""]
+    heads = tau_head_table(methods)
+    if heads:
+        lines += ["Which head answers each training fraction (folds out of the total; the "
+                  "inner folds give a fraction to the per-tau challenger only where its "
+                  "give-F1 there is higher, `ttsnet.heads`):", "", heads, ""]
     lines.append("Our numbers come from the synthetic corpus, not the paper's recordings; the "
                  "paper reports its baselines only as curves (Fig. 14), so only TTSNet's values "
                  "are quoted.")
@@ -96,6 +101,28 @@ def paired_table(methods: dict, reference: str = "ttsnet") -> str:
         cells = [c for what in ("auc", "roc")
                  for c in paired_cells(per_fold(reference, what), per_fold(name, what))]
         lines.append(f"| {LABELS.get(name, name)} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def tau_head_table(methods: dict) -> str:
+    """Per method with per-tau challengers: in how many folds each challenger answered each
+    training fraction (markdown; empty when no method records ``tau_heads``)."""
+    rows = []
+    for name, method in methods.items():
+        fits = [f.get("fit", {}) for f in method["folds"]]
+        if not fits or any("tau_heads" not in fit for fit in fits):
+            continue
+        taus = sorted({t for fit in fits for t in fit["thresholds"]}, key=float)
+        count = {t: sum(t in fit["tau_heads"] for fit in fits) for t in taus}
+        kinds = sorted({h["head"] for fit in fits for h in fit["tau_heads"].values()}) or ["none"]
+        rows.append((LABELS.get(name, name), ", ".join(kinds), taus,
+                     [f"{count[t]} of {len(fits)}" for t in taus]))
+    if not rows:
+        return ""
+    taus = rows[0][2]
+    lines = ["| method | challenger | " + " | ".join(f"tau {float(t):.1f}" for t in taus) + " |",
+             "|---|---|" + "---|" * len(taus)]
+    lines += [f"| {label} | {kinds} | " + " | ".join(cells) + " |" for label, kinds, _, cells in rows]
     return "\n".join(lines)
 
 

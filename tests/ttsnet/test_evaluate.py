@@ -85,6 +85,15 @@ def test_the_stimulus_current_reaches_the_default_reading_and_the_paper_reading_
         EvalConfig.paper_config(i_stim=45.0)
 
 
+def test_tau_heads_reach_the_default_reading_only_and_unknown_ones_are_rejected():
+    assert EvalConfig().ttsnet_params()["tau_heads"] == ("trees",)
+    assert EvalConfig(tau_heads=()).ttsnet_params()["tau_heads"] == ()
+    assert "tau_heads" not in EvalConfig.paper_config().ttsnet_params()
+    assert TTSNetClassifier().tau_heads is None
+    with pytest.raises(ConfigError, match="tau_heads: unknown heads \\['forest'\\]"):
+        EvalConfig(tau_heads=("forest",))
+
+
 def test_the_old_configuration_runs_on_the_same_folds_as_the_paper_reading_alone(small_corpus):
     config = EvalConfig(**dict(TINY, max_folds=1, methods=("ttsnet-paper",)))
     fold = evaluate(small_corpus, config)["methods"]["ttsnet-paper"]["folds"][0]
@@ -135,13 +144,21 @@ def test_bad_configuration_is_rejected(bad, message):
 def test_eval_command_writes_results_json(small_corpus, tmp_path, capsys):
     save_corpus(small_corpus, tmp_path / "c")
     code = main(["eval", str(tmp_path / "c"), "--out", str(tmp_path / "r.json"), "--quick",
-                 "--taus", "0.2,1.0", "--i-stim", "30"])
+                 "--taus", "0.2,1.0", "--i-stim", "30", "--tau-heads"])
     assert code == 0
     results = json.loads((tmp_path / "r.json").read_text())
     assert list(results["methods"]["ttsnet"]["f1"]) == ["0.2", "1.0"]
     assert results["config"]["quick"] is True and results["config"]["i_stim"] == 30.0
+    assert results["config"]["tau_heads"] == []  # the option alone: no per-tau challengers
+    assert all(f["fit"]["tau_heads"] == {} for f in results["methods"]["ttsnet"]["folds"])
     out = capsys.readouterr().out
     assert "| ttsnet |" in out and "ROC@0.2" in out
+
+
+def test_the_eval_command_offers_the_heads_the_model_has():
+    from ornurse.commands import eval as eval_command
+    from ttsnet.heads import HEADS
+    assert eval_command.HEADS == HEADS
 
 
 def test_eval_command_runs_the_paper_configuration(small_corpus, tmp_path):

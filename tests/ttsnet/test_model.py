@@ -80,6 +80,36 @@ def test_the_stimulus_current_drives_every_network_and_survives_save_and_load(tm
     assert np.array_equal(loaded.decision_function(X, tau=0.5), strong.decision_function(X, tau=0.5))
 
 
+def test_trees_answer_only_the_fractions_where_their_inner_f1_is_higher_and_survive_save_and_load(tmp_path):
+    X, y = toy_events()
+    groups = np.arange(len(X)) % 4
+    model = TTSNetClassifier(**FAST, head="linear", tau_heads=("trees",)).fit(X, y, groups=groups)
+    choice = model.head_choice_
+    rows = [r for r in choice.table if r.get("head") == "trees"]
+    taus = sorted({r["tau"] for r in rows})
+    assert taus == sorted(choice.thresholds)  # the challenger was tried at every fraction
+    assert 0 < len(choice.per_tau) < len(taus)  # on this toy problem it wins some, not all
+    for tau in taus:
+        # alone and blended with the chosen head; each row holds the best F1 before it
+        won = [r["inner_f1_at_tau"] > r["chosen_f1_at_tau"] for r in rows if r["tau"] == tau]
+        assert (tau in choice.per_tau) == any(won)
+        assert choice.per_tau.get(tau, {"head": "trees"})["head"] == "trees"
+    assert model.fit_report()["tau_heads"] == {f"{t:.2f}": h for t, h in sorted(choice.per_tau.items())}
+    model.save(tmp_path / "m")
+    loaded = TTSNetClassifier.load(tmp_path / "m")
+    assert loaded.tau_heads == ("trees",) and loaded.head_choice_.per_tau == choice.per_tau
+    for tau in (0.1, 0.5, 1.0):
+        assert np.array_equal(loaded.decision_function(X, tau=tau), model.decision_function(X, tau=tau))
+
+
+def test_tau_heads_must_be_known_thresholded_heads():
+    X, y = toy_events(10)
+    with pytest.raises(ValueError, match="tau_heads: unknown heads \\['forest'\\]"):
+        TTSNetClassifier(**FAST, tau_heads=("forest",)).fit(X, y)
+    with pytest.raises(ValueError, match="tau_heads needs one of the thresholded heads"):
+        TTSNetClassifier(**dict(FAST, **PAPER_PARAMS), tau_heads=("trees",)).fit(X, y)
+
+
 def test_inner_folds_choose_among_time_spans_and_the_head_reads_the_chosen_spans(tmp_path):
     X, y = toy_events()
     groups = np.arange(len(X)) % 4
