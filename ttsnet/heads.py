@@ -154,7 +154,7 @@ class HeadChoice:
     params: dict[str, Any]
     view: dict[str, Any]  # which descriptors, e.g. {"n_bins": 10, "n_networks": 5}
     thresholds: dict[float, float]  # tau -> threshold on the head's score
-    inner_f1: float  # mean give-F1 over the objective taus on the inner folds
+    inner_f1: float  # mean give-F1 over the objective taus on the inner folds, as answered (per_tau)
     table: list[dict]  # every candidate's inner score, for the fit report
     # tau -> {"head": kind, **params} of a per-tau challenger that answers that tau instead;
     # with "blend": [weight of the chosen head's score, of the challenger's] when they vote together
