@@ -57,6 +57,9 @@ READINGS = ("issue11", "paper")
 # (S01, S03, ..., S11), with everything else at the defaults: I = 20 / 40 / 60 / 100 scored
 # 0.607 / 0.613 / 0.616 / 0.613 (mean over the six folds' inner selections).
 I_STIM = 60.0
+# The per-tau challenger heads of the default reading (TTSNetClassifier.tau_heads): each training
+# fraction goes to them where the inner folds' give-F1 at that fraction says so
+TAU_HEADS = ("trees",)
 # EvalConfig fields of the paper reading (``--config paper``): m = 10 networks (section VI.B)
 PAPER_READING = dict(reading="paper", kernels=tuple(PAPER_PARAMS["kernels"]), n_features=10,
                      feature_counts=None)
@@ -83,9 +86,9 @@ class EvalConfig:
     quick: bool = False
     reading: str = "issue11"  # "paper": this project's earlier reading (PAPER_PARAMS)
     head: str = "nystroem"  # TTSNet's decision head (ttsnet.heads), issue11 reading
-    # heads that may answer single training fractions instead, where the inner folds' give-F1 at
-    # that fraction says so (TTSNetClassifier.tau_heads); () for none; the paper reading has none
-    tau_heads: tuple[str, ...] = ("trees",)
+    # heads that may answer single training fractions instead (TAU_HEADS); () for none; the
+    # paper reading has none
+    tau_heads: tuple[str, ...] = TAU_HEADS
     fusion: str = "feature"  # the networks' fusion (paper section V.A): "feature" or "decision"
     stdp_rule: str = "pair"  # the paper's pair STDP, or "reference" (Izhikevich's reference code)
     # candidate numbers of networks the inner folds choose from; None: a quarter, half and all
@@ -161,9 +164,17 @@ class EvalConfig:
             raise ConfigError(f"reading must be one of {READINGS}, got {self.reading!r}")
         if self.head not in HEADS:
             raise ConfigError(f"head must be one of {HEADS}, got {self.head!r}")
+        if isinstance(self.tau_heads, str) or not isinstance(self.tau_heads, (tuple, list)):
+            raise ConfigError(f"tau_heads must be a tuple of head names, e.g. {TAU_HEADS}, or "
+                              f"() for none; got {self.tau_heads!r}")
         unknown = [h for h in self.tau_heads if h not in HEADS]
         if unknown:
             raise ConfigError(f"tau_heads: unknown heads {unknown}; known: {list(HEADS)}")
+        if len(set(self.tau_heads)) != len(self.tau_heads):
+            raise ConfigError(f"tau_heads: each head once, got {tuple(self.tau_heads)}")
+        if self.reading == "paper" and tuple(self.tau_heads) != TAU_HEADS:
+            raise ConfigError("tau_heads applies to the default reading; the paper reading "
+                              "decides by Platt probabilities, with no per-tau heads")
         if self.stdp_rule not in STDP_RULES:
             raise ConfigError(f"stdp_rule must be one of {STDP_RULES}, got {self.stdp_rule!r}")
         if self.fusion not in FUSIONS:

@@ -153,7 +153,7 @@ class HeadChoice:
 
     params: dict[str, Any]
     view: dict[str, Any]  # which descriptors, e.g. {"n_bins": 10, "n_networks": 5}
-    thresholds: dict[float, float]  # tau -> threshold on the head's score
+    thresholds: dict[float, float]  # tau -> threshold on the score of the head answering tau
     inner_f1: float  # mean give-F1 over the objective taus on the inner folds, as answered (per_tau)
     table: list[dict]  # every candidate's inner score, for the fit report
     # tau -> {"head": kind, **params} of a per-tau challenger that answers that tau instead;
@@ -203,7 +203,8 @@ class InnerEnsemble:
     """The inner folds' fitted heads, used as they are for prediction: the score of an event is
     the mean of the K inner heads' scores, so it lives on the scale the thresholds were chosen
     on (no refit whose scale could drift from the inner models'). ``models[k][tau]`` is fold
-    k's head for ``tau`` (the same object for every tau when the layout is pooled)."""
+    k's head for ``tau`` (when the layout is pooled, the same object for every tau that no
+    per-tau challenger answers)."""
 
     def __init__(self, models: list[dict[float, Any]]):
         self.models = models
@@ -307,7 +308,7 @@ def _challenge(choice: HeadChoice, models: list[dict], oof: dict, descriptors: d
                     value = f1_at(candidate, labels, threshold)
                     choice.table.append({**choice.view, "layout": "per-tau", "head": name,
                                          **params, "blend": blend is not None, "tau": t,
-                                         "inner_f1_at_tau": value, "chosen_f1_at_tau": f1[t]})
+                                         "inner_f1_at_tau": value, "best_f1_before": f1[t]})
                     if value > f1[t] + 1e-12:
                         f1[t] = value
                         choice.thresholds[t] = threshold

@@ -255,6 +255,8 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         unknown = [n for n in names if n not in HEADS]
         if unknown:
             raise InputError(f"tau_heads: unknown heads {unknown}; known: {list(HEADS)}")
+        if len(set(names)) != len(names):
+            raise InputError(f"tau_heads: each head once, got {tuple(names)}")
         if names and self.head == "paper":
             raise InputError("tau_heads needs one of the thresholded heads "
                              f"{HEADS}; head='paper' decides by Platt probabilities")
@@ -517,7 +519,9 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
                       groups=np.stack(self.groups_), descriptors=self.train_descriptors_,
                       labels=self.train_labels_)
         if getattr(self, "train_groups_", None) is not None:
-            arrays["groups_of_events"] = np.asarray(self.train_groups_).astype(str)
+            groups = np.asarray(self.train_groups_)
+            # in their own dtype: GroupKFold orders subjects by value, and "10" < "2" as strings
+            arrays["groups_of_events"] = groups if groups.dtype.kind in "biufU" else groups.astype(str)
         np.savez(directory / "head.npz", **arrays)
         for j, net in enumerate(self.networks_):
             net.save(directory / f"network_{j:02d}.npz")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 from pathlib import Path
 
@@ -9,6 +10,18 @@ from ornurse.commands import comma_floats, comma_names, help_text, writable_file
 
 # ttsnet.heads.HEADS, spelled out so that parsing the command line imports no model code
 HEADS = ("nystroem", "linear", "rbf-svm", "trees")
+
+
+def tau_heads(text: str) -> tuple[str, ...]:
+    """``"trees"`` -> ``("trees",)``, ``"none"`` -> ``()`` (an argparse type)."""
+    names = comma_names(text)
+    if names == ("none",):
+        return ()
+    unknown = [n for n in names if n not in HEADS]
+    if unknown or not names:
+        raise argparse.ArgumentTypeError(f"expected 'none' or comma-separated heads of {HEADS}, "
+                                         f"got {text!r}")
+    return names
 
 
 def register(subparsers) -> None:
@@ -31,11 +44,10 @@ def register(subparsers) -> None:
                         "paper: this project's earlier reading (full-event training, Platt + argmax)")
     p.add_argument("--head", choices=HEADS, default="nystroem",
                    help="TTSNet's decision head in the default configuration (default nystroem)")
-    p.add_argument("--tau-heads", nargs="*", choices=HEADS,
-                   default=None, metavar="HEAD",
-                   help="heads that may answer single training fractions instead of --head, where "
-                        "the inner folds' give-F1 at that fraction is higher (default: trees; "
-                        "give the option alone for none)")
+    p.add_argument("--tau-heads", type=tau_heads, default=None, metavar="HEADS",
+                   help="comma-separated heads that may answer single training fractions instead "
+                        "of --head, where the inner folds' give-F1 at that fraction is higher "
+                        "(default: trees; 'none' for none; the default configuration only)")
     p.add_argument("--fusion", choices=("feature", "decision"), default="feature",
                    help="how the networks are combined (paper section V.A): one head on their "
                         "concatenated descriptors (feature, default) or one head per network, "

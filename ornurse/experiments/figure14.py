@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Sequence
 
 
 from ornurse.experiments.corpora import experiment_corpus, machine
@@ -68,11 +69,11 @@ def markdown(results: dict) -> str:
                   "the difference of the AUC of F1(tau) and of the ROC AUC at tau 0.1 (TTSNet "
                   "minus the method; mean over folds, folds where TTSNet is ahead, two-sided "
                   "Wilcoxon signed-rank p):", "", paired_table(methods), ""]
-    heads = tau_head_table(methods)
+    heads = tau_head_table(methods, cfg.get("tau_heads", ()))
     if heads:
-        lines += ["Which head answers each training fraction (folds out of the total; the "
-                  "inner folds give a fraction to the per-tau challenger only where its "
-                  "give-F1 there is higher, `ttsnet.heads`):", "", heads, ""]
+        lines += ["Folds in which the per-tau challenger, alone or blended with the chosen "
+                  "head, answers each training fraction (the inner folds give it a fraction "
+                  "only where its give-F1 there is higher, `ttsnet.heads`):", "", heads, ""]
     lines.append("Our numbers come from the synthetic corpus, not the paper's recordings; the "
                  "paper reports its baselines only as curves (Fig. 14), so only TTSNet's values "
                  "are quoted.")
@@ -104,19 +105,22 @@ def paired_table(methods: dict, reference: str = "ttsnet") -> str:
     return "\n".join(lines)
 
 
-def tau_head_table(methods: dict) -> str:
-    """Per method with per-tau challengers: in how many folds each challenger answered each
-    training fraction (markdown; empty when no method records ``tau_heads``)."""
+def tau_head_table(methods: dict, challengers: Sequence[str]) -> str:
+    """For the methods that record per-tau answers (the TTSNet family): in how many folds one of
+    ``challengers`` (the run's ``tau_heads``) answered each training fraction, and how many of
+    those answers were blends with the chosen head (markdown; empty without challengers)."""
     rows = []
     for name, method in methods.items():
         fits = [f.get("fit", {}) for f in method["folds"]]
-        if not fits or any("tau_heads" not in fit for fit in fits):
+        if not challengers or not fits or not all("tau_heads" in fit for fit in fits):
             continue
         taus = sorted({t for fit in fits for t in fit["thresholds"]}, key=float)
-        count = {t: sum(t in fit["tau_heads"] for fit in fits) for t in taus}
-        kinds = sorted({h["head"] for fit in fits for h in fit["tau_heads"].values()}) or ["none"]
-        rows.append((LABELS.get(name, name), ", ".join(kinds), taus,
-                     [f"{count[t]} of {len(fits)}" for t in taus]))
+        cells = []
+        for t in taus:
+            answers = [fit["tau_heads"][t] for fit in fits if t in fit["tau_heads"]]
+            blends = sum("blend" in a for a in answers)
+            cells.append(f"{len(answers)} of {len(fits)} ({blends} blended)")
+        rows.append((LABELS.get(name, name), ", ".join(challengers), taus, cells))
     if not rows:
         return ""
     taus = rows[0][2]

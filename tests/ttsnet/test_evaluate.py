@@ -1,15 +1,20 @@
 """Leave-one-subject-out evaluation and the ``ttsnet eval`` command."""
 
+import argparse
 import json
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from or_env.surgeon import SurgeonConfig, SyntheticSurgeon
 from ornurse.cli import main
+from ornurse.commands.eval import tau_heads as tau_heads_option
 from ttsnet.corpus import Corpus, save_corpus
 from ttsnet.errors import ConfigError
 from ttsnet.evaluate import DEFAULT_TAUS, EvalConfig, auc, evaluate, summarise, with_history
+from ttsnet.heads import HEADS
 from ttsnet.model import TTSNetClassifier
 
 
@@ -92,6 +97,22 @@ def test_tau_heads_reach_the_default_reading_only_and_unknown_ones_are_rejected(
     assert TTSNetClassifier().tau_heads is None
     with pytest.raises(ConfigError, match="tau_heads: unknown heads \\['forest'\\]"):
         EvalConfig(tau_heads=("forest",))
+    for bad in ("trees", None):
+        with pytest.raises(ConfigError, match="tau_heads must be a tuple of head names"):
+            EvalConfig(tau_heads=bad)
+    with pytest.raises(ConfigError, match="each head once"):
+        EvalConfig(tau_heads=("trees", "trees"))
+    with pytest.raises(ConfigError, match="tau_heads applies to the default reading"):
+        EvalConfig.paper_config(tau_heads=("linear",))
+
+
+@given(st.lists(st.sampled_from(HEADS), min_size=1, max_size=4, unique=True))
+def test_the_tau_heads_option_reads_comma_separated_heads_or_none(names):
+    assert tau_heads_option(",".join(names)) == tuple(names)
+    assert tau_heads_option(" , ".join(names)) == tuple(names)
+    assert tau_heads_option("none") == ()
+    with pytest.raises(argparse.ArgumentTypeError, match="expected 'none' or comma-separated heads"):
+        tau_heads_option(",".join(names) + ",forest")
 
 
 def test_the_old_configuration_runs_on_the_same_folds_as_the_paper_reading_alone(small_corpus):
@@ -144,12 +165,12 @@ def test_bad_configuration_is_rejected(bad, message):
 def test_eval_command_writes_results_json(small_corpus, tmp_path, capsys):
     save_corpus(small_corpus, tmp_path / "c")
     code = main(["eval", str(tmp_path / "c"), "--out", str(tmp_path / "r.json"), "--quick",
-                 "--taus", "0.2,1.0", "--i-stim", "30", "--tau-heads"])
+                 "--taus", "0.2,1.0", "--i-stim", "30", "--tau-heads", "none"])
     assert code == 0
     results = json.loads((tmp_path / "r.json").read_text())
     assert list(results["methods"]["ttsnet"]["f1"]) == ["0.2", "1.0"]
     assert results["config"]["quick"] is True and results["config"]["i_stim"] == 30.0
-    assert results["config"]["tau_heads"] == []  # the option alone: no per-tau challengers
+    assert results["config"]["tau_heads"] == []  # "none": no per-tau challengers
     assert all(f["fit"]["tau_heads"] == {} for f in results["methods"]["ttsnet"]["folds"])
     out = capsys.readouterr().out
     assert "| ttsnet |" in out and "ROC@0.2" in out
@@ -157,7 +178,6 @@ def test_eval_command_writes_results_json(small_corpus, tmp_path, capsys):
 
 def test_the_eval_command_offers_the_heads_the_model_has():
     from ornurse.commands import eval as eval_command
-    from ttsnet.heads import HEADS
     assert eval_command.HEADS == HEADS
 
 

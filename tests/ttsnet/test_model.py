@@ -91,7 +91,7 @@ def test_trees_answer_only_the_fractions_where_their_inner_f1_is_higher_and_surv
     assert 0 < len(choice.per_tau) < len(taus)  # on this toy problem it wins some, not all
     for tau in taus:
         # alone and blended with the chosen head; each row holds the best F1 before it
-        won = [r["inner_f1_at_tau"] > r["chosen_f1_at_tau"] for r in rows if r["tau"] == tau]
+        won = [r["inner_f1_at_tau"] > r["best_f1_before"] for r in rows if r["tau"] == tau]
         assert (tau in choice.per_tau) == any(won)
         assert choice.per_tau.get(tau, {"head": "trees"})["head"] == "trees"
     assert model.fit_report()["tau_heads"] == {f"{t:.2f}": h for t, h in sorted(choice.per_tau.items())}
@@ -106,6 +106,10 @@ def test_tau_heads_must_be_known_thresholded_heads():
     X, y = toy_events(10)
     with pytest.raises(ValueError, match="tau_heads: unknown heads \\['forest'\\]"):
         TTSNetClassifier(**FAST, tau_heads=("forest",)).fit(X, y)
+    with pytest.raises(ValueError, match="'tau_heads' parameter of TTSNetClassifier must be an array-like"):
+        TTSNetClassifier(**FAST, tau_heads="trees").fit(X, y)
+    with pytest.raises(ValueError, match="each head once"):
+        TTSNetClassifier(**FAST, tau_heads=("trees", "trees")).fit(X, y)
     with pytest.raises(ValueError, match="tau_heads needs one of the thresholded heads"):
         TTSNetClassifier(**dict(FAST, **PAPER_PARAMS), tau_heads=("trees",)).fit(X, y)
 
@@ -197,6 +201,18 @@ def test_same_seed_gives_same_predictions_and_weights():
     assert np.array_equal(a.decision_function(X), b.decision_function(X))
     c = TTSNetClassifier(**dict(FAST, random_state=1)).fit(X, y)
     assert not np.array_equal(a.networks_[0].weights, c.networks_[0].weights)
+
+
+def test_a_loaded_model_rebuilds_the_inner_folds_of_integer_subject_ids(tmp_path):
+    # twelve subjects of equal size: GroupKFold orders them by id, and "10" < "2" as text
+    X, y = toy_events(48)
+    groups = np.arange(48) % 12
+    model = TTSNetClassifier(**FAST, tau_heads=("trees",)).fit(X, y, groups=groups)
+    model.save(tmp_path / "m")
+    loaded = TTSNetClassifier.load(tmp_path / "m")
+    assert loaded.train_groups_.dtype.kind == "i"
+    for tau in (0.2, 1.0):
+        assert np.array_equal(loaded.decision_function(X, tau=tau), model.decision_function(X, tau=tau))
 
 
 def test_save_and_load_give_identical_predictions(fitted, tmp_path):

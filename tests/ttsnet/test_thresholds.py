@@ -66,7 +66,7 @@ def test_a_per_tau_challenger_takes_the_fraction_whose_signal_the_chosen_head_ca
                                    challengers=[("trees", head_builder("trees", 0), GRIDS["trees"])])
     assert list(choice.per_tau) == [1.0] and choice.per_tau[1.0]["head"] == "trees"
     late_rows = [r for r in choice.table if r.get("tau") == 1.0]
-    assert late_rows[0]["inner_f1_at_tau"] > 0.9 > late_rows[0]["chosen_f1_at_tau"]
+    assert late_rows[0]["inner_f1_at_tau"] > 0.9 > late_rows[0]["best_f1_before"]
     give = ensemble.score(late, 1.0) >= choice.thresholds[1.0]
     assert np.mean(give == (y == 1)) > 0.9
 
@@ -82,7 +82,7 @@ def test_a_blend_of_both_heads_answers_where_it_beats_each_alone_and_is_rebuilt_
     assert choice.per_tau[0.5]["head"] == "trees" and len(choice.per_tau[0.5]["blend"]) == 2
     rows = [r for r in choice.table if r.get("tau") == 0.5]
     alone, blend = (next(r for r in rows if r["blend"] is b) for b in (False, True))
-    assert blend["inner_f1_at_tau"] > max(alone["inner_f1_at_tau"], alone["chosen_f1_at_tau"])
+    assert blend["inner_f1_at_tau"] > max(alone["inner_f1_at_tau"], alone["best_f1_before"])
     assert all(isinstance(fold[0.5], Blend) for fold in ensemble.models)
     rebuilt = refit_ensemble(head_builder("linear", 0), choice, descriptors, y, groups, 5, 0,
                              {"trees": head_builder("trees", 0)})
