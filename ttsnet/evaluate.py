@@ -41,7 +41,7 @@ from ttsnet.baselines.snn_png import snn_png_method
 from ttsnet.corpus import Corpus
 from ttsnet.encoding import prefix_length
 from ttsnet.filters import LEAD_FRAMES
-from ttsnet.heads import FUSIONS, HEADS
+from ttsnet.heads import FUSIONS, HEADS, tau_heads_problem
 from ttsnet.snn import STDP_RULES
 from ttsnet.model import PAPER_PARAMS, TTSNetClassifier
 from ttsnet.preprocess import make_preprocessor
@@ -167,11 +167,9 @@ class EvalConfig:
         if isinstance(self.tau_heads, str) or not isinstance(self.tau_heads, (tuple, list)):
             raise ConfigError(f"tau_heads must be a tuple of head names, e.g. {TAU_HEADS}, or "
                               f"() for none; got {self.tau_heads!r}")
-        unknown = [h for h in self.tau_heads if h not in HEADS]
-        if unknown:
-            raise ConfigError(f"tau_heads: unknown heads {unknown}; known: {list(HEADS)}")
-        if len(set(self.tau_heads)) != len(self.tau_heads):
-            raise ConfigError(f"tau_heads: each head once, got {tuple(self.tau_heads)}")
+        problem = tau_heads_problem(self.tau_heads)
+        if problem:
+            raise ConfigError(problem)
         if self.reading == "paper" and tuple(self.tau_heads) != TAU_HEADS:
             raise ConfigError("tau_heads applies to the default reading; the paper reading "
                               "decides by Platt probabilities, with no per-tau heads")

@@ -77,6 +77,16 @@ GRIDS: dict[str, list[dict[str, Any]]] = {
 }
 
 
+def tau_heads_problem(names: Sequence[str]) -> str | None:
+    """What is wrong with ``names`` as per-tau challenger heads (``tau_heads``), or None."""
+    unknown = [n for n in names if n not in HEADS]
+    if unknown:
+        return f"tau_heads: unknown heads {unknown}; known: {list(HEADS)}"
+    if len(set(names)) != len(names):
+        return f"tau_heads: each head once, got {tuple(names)}"
+    return None
+
+
 def build_head(name: str, params: dict[str, Any], n_columns: int, n_rows: int,
                random_state: int, n_blocks: int = 1):
     """An unfitted head for ``n_rows`` x ``n_columns`` descriptors; class weights balanced

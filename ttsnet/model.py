@@ -54,7 +54,7 @@ from ttsnet.classifiers import CLASSIFIERS, best_params, fit_classifier
 from ttsnet.encoding import MAPPINGS, encode, frames_that_fit, level_neurons, prefix_length
 from ttsnet.errors import InputError
 from ttsnet.heads import FUSIONS, GRIDS, HEADS, HeadChoice, head_builder, refit_ensemble, select_head, \
-    threshold_for
+    tau_heads_problem, threshold_for
 from ttsnet.nhnf import AXES, NORMS, nhnf
 from ttsnet.quantize import PercentileQuantizer
 from ttsnet.report import jsonable
@@ -252,11 +252,9 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
     def _challengers(self) -> list[tuple]:
         """The per-tau challengers of ``tau_heads``: (kind, builder, grid)."""
         names = [] if self.tau_heads is None else list(self.tau_heads)
-        unknown = [n for n in names if n not in HEADS]
-        if unknown:
-            raise InputError(f"tau_heads: unknown heads {unknown}; known: {list(HEADS)}")
-        if len(set(names)) != len(names):
-            raise InputError(f"tau_heads: each head once, got {tuple(names)}")
+        problem = tau_heads_problem(names)
+        if problem:
+            raise InputError(problem)
         if names and self.head == "paper":
             raise InputError("tau_heads needs one of the thresholded heads "
                              f"{HEADS}; head='paper' decides by Platt probabilities")

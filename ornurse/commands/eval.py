@@ -71,7 +71,7 @@ def run(args) -> int:
     if args.i_stim is not None:
         options["i_stim"] = args.i_stim
     if args.tau_heads is not None:
-        options["tau_heads"] = tuple(args.tau_heads)
+        options["tau_heads"] = args.tau_heads
     if args.config == "paper":
         options.update(PAPER_READING)
     config = EvalConfig.quick_config(**options) if args.quick else EvalConfig(**options)

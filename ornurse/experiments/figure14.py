@@ -109,10 +109,12 @@ def tau_head_table(methods: dict, challengers: Sequence[str]) -> str:
     """For the methods that record per-tau answers (the TTSNet family): in how many folds one of
     ``challengers`` (the run's ``tau_heads``) answered each training fraction, and how many of
     those answers were blends with the chosen head (markdown; empty without challengers)."""
+    if not challengers:
+        return ""
     rows = []
     for name, method in methods.items():
         fits = [f.get("fit", {}) for f in method["folds"]]
-        if not challengers or not fits or not all("tau_heads" in fit for fit in fits):
+        if not fits or not all("tau_heads" in fit for fit in fits):
             continue
         taus = sorted({t for fit in fits for t in fit["thresholds"]}, key=float)
         cells = []
