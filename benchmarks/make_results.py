@@ -32,6 +32,8 @@ SECTIONS = (
     ("TTSNet against the baselines on a fresh corpus (seed 1, the configuration frozen)",
      "seed1/figure14"),
     ("What the cues could tell: sensors against the behaviour behind them", "ceiling"),
+    ("TTSNet and the strongest baselines with more training subjects (the same held-out ones)",
+     "learning_curve"),
     ("TTSNet: does STDP converge? (the paper's pair rule and Izhikevich's reference rule)",
      "stdp_convergence"),
     ("Turn-taking evaluation time against corpus size", "eval_scaling"),

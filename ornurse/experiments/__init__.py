@@ -50,6 +50,8 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
                "streaming TTSNet: per-frame latency, memory, detection"),
     Experiment("ceiling", "ornurse.experiments.ceiling",
                "what the cues could tell: rf-stats on the sensors and on the behaviour behind them"),
+    Experiment("learning_curve", "ornurse.experiments.learning_curve",
+               "the same held-out subjects, more training subjects: does a gap or a target close?"),
     Experiment("eval_scaling", "ornurse.experiments.eval_scaling",
                "turn-taking evaluation time against corpus size"),
     Experiment("table3", "ornurse.experiments.table3",

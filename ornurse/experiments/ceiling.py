@@ -14,13 +14,12 @@ only. Writes ``ceiling.{json,md}``.
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
 
-from ornurse.experiments.corpora import machine
+from ornurse.experiments.corpora import machine, write_json_and_markdown
 
 LEFT_OUT = ("request",)  # the label itself (see the module docstring)
 
@@ -87,8 +86,4 @@ def markdown(results: dict) -> str:
 
 
 def write_ceiling(results: dict, directory: Path) -> list[Path]:
-    directory.mkdir(parents=True, exist_ok=True)
-    paths = [directory / f"ceiling.{ext}" for ext in ("json", "md")]
-    paths[0].write_text(json.dumps(results, indent=2))
-    paths[1].write_text(markdown(results))
-    return paths
+    return write_json_and_markdown(results, directory, "ceiling", markdown)

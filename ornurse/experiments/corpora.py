@@ -1,10 +1,13 @@
-"""Where an experiment's corpus comes from, and the facts of the machine it ran on."""
+"""Where an experiment's corpus comes from, the facts of the machine it ran on, and where its
+results go."""
 
 from __future__ import annotations
 
+import json
 import os
 import platform
 from pathlib import Path
+from typing import Callable
 
 from ttsnet.corpus import Corpus, load_corpus
 
@@ -29,3 +32,14 @@ def machine() -> dict:
     load1, _, load15 = os.getloadavg()
     return {"cores": os.cpu_count(), "load_1min": round(load1, 2), "load_15min": round(load15, 2),
             "platform": platform.platform()}
+
+
+def write_json_and_markdown(results: dict, directory: Path, stem: str,
+                            markdown: Callable[[dict], str]) -> list[Path]:
+    """``stem.json`` (the results) and ``stem.md`` (``markdown(results)``) in ``directory``."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    paths = [directory / f"{stem}.json", directory / f"{stem}.md"]
+    paths[0].write_text(json.dumps(results, indent=2))
+    paths[1].write_text(markdown(results))
+    return paths

@@ -10,14 +10,13 @@ log(time per fold) against log(training events per fold): 1 is linear. Writes
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from ornurse.experiments.corpora import machine
+from ornurse.experiments.corpora import machine, write_json_and_markdown
 
 
 @dataclass(frozen=True)
@@ -82,9 +81,4 @@ def markdown(results: dict) -> str:
 
 
 def write_eval_scaling(results: dict, directory: Path) -> list[Path]:
-    directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
-    paths = [directory / "eval_scaling.json", directory / "eval_scaling.md"]
-    paths[0].write_text(json.dumps(results, indent=2))
-    paths[1].write_text(markdown(results))
-    return paths
+    return write_json_and_markdown(results, directory, "eval_scaling", markdown)

@@ -35,6 +35,7 @@ from ttsnet.next_instrument import (
     NgramConfig,
     NgramModel,
     evaluate_next_instrument,
+    fit_robot,
     log_loss,
     score_predictions,
     top_k_accuracy,
@@ -43,6 +44,7 @@ from ttsnet.next_instrument import (
 from ttsnet.next_instrument.ngram import config_to_dict
 
 NGRAM_FIELDS = ("context", "smoothing", "discount", "run_length", "temperature")
+CLOSE_CALL_P = 0.6  # a request is a close call where the Bayes limit's top probability is below this
 
 LABELS = {"hmm": "HMM (per instrument)", "naive_bayes": "Naive Bayes", "linear_svm": "Linear SVM",
           "rbf_svm": "RBF SVM", "decision_tree": "Decision tree", "random_forest": "Random forest",
@@ -65,6 +67,9 @@ class Table3Config:
     seed: int = field(default=0, metadata={"help": "random seed"})
     bayes_trials: int = field(default=100_000, metadata={
         "help": "Monte Carlo trials of the grammar for the Bayes limit (synthetic corpus only)"})
+    fresh_draws: int = field(default=20, metadata={
+        "help": "draws of fresh training subjects from the grammar for the robot's reference "
+                "without leave-one-subject-out (synthetic corpus only; 0: none)"})
 
 
 CONFIG = Table3Config
@@ -85,25 +90,39 @@ def run_table3(config: Table3Config = Table3Config()) -> dict:
             save_corpus(events_only(corpus), path)  # read back: meta.json + events.csv suffice
         corpus = load_corpus(path, signals=False)
         started_on = machine()
+        limit = config.corpus is None and config.bayes_trials > 0
         results = evaluate_next_instrument(corpus, methods=config.methods, seed=config.seed,
                                            n_jobs=config.jobs,
-                                           oversample=not config.no_oversampling, progress=True)
+                                           oversample=not config.no_oversampling, progress=True,
+                                           return_proba=limit)
     results.update(corpus_note=note, machine=started_on, n_jobs=config.jobs)
-    if config.corpus is None and config.bayes_trials > 0:
+    if limit:
         chosen = [NgramConfig(**{k: fold[k] for k in NGRAM_FIELDS})
                   for fold in results.get("robot_selection", [])]
+        held_out = {m: r.pop("proba") for m, r in results["methods"].items()}
         results["bayes_limit"] = bayes_limit(corpus, config.bayes_trials, config.seed,
-                                             max(chosen, key=chosen.count) if chosen else None)
+                                             max(chosen, key=chosen.count) if chosen else None,
+                                             held_out, config.fresh_draws)
     return results
 
 
 def bayes_limit(corpus: Corpus, n_trials: int, seed: int,
-                ngram: NgramConfig | None = None) -> dict:
+                ngram: NgramConfig | None = None,
+                held_out: dict[str, np.ndarray] | None = None, fresh_draws: int = 0) -> dict:
     """The synthetic grammar's predictive distribution, by Monte Carlo, scored on ``corpus``
     (leave-one-subject-out folds are moot: it is not trained on the corpus) and on fresh
     Monte Carlo trials. With ``ngram`` (the robot's n-gram), that n-gram is also counted on
     the fresh trials and scored on ``corpus``: how close the model class comes to the limit
-    when data is plentiful (``ngram_on_grammar``)."""
+    when data is plentiful (``ngram_on_grammar``).
+
+    ``held_out`` (method -> its leave-one-subject-out probabilities of the corpus's requests)
+    and ``fresh_draws`` separate two things that keep a learner from the limit:
+    ``fresh_subjects`` refits the robot on as many training subjects and trials as a fold has,
+    drawn fresh from the grammar ``fresh_draws`` times, and scores it on every corpus subject
+    (how much a score moves with which surgeons a model learnt from); ``close_calls`` gives
+    each method's top-1 on the requests where the limit's own top probability is below
+    :data:`CLOSE_CALL_P` (a branch of the grammar whose outcome is a habit that differs
+    between subjects)."""
     from or_env.procedure import sample_preferences, sample_requests
     from or_env.surgeon import SurgeonConfig
 
@@ -111,8 +130,8 @@ def bayes_limit(corpus: Corpus, n_trials: int, seed: int,
     ids = {name: i for i, name in enumerate(corpus.instruments)}
     rng = np.random.default_rng([seed, 2026])
 
-    def trial() -> list[int]:
-        names = sample_requests(rng, sample_preferences(rng, grammar), grammar)
+    def trial(prefs=None) -> list[int]:
+        names = sample_requests(rng, prefs or sample_preferences(rng, grammar), grammar)
         missing = [n for n in names if n not in ids]
         if missing:
             raise InputError(f"the grammar requests {missing}, not in the corpus instruments")
@@ -144,6 +163,33 @@ def bayes_limit(corpus: Corpus, n_trials: int, seed: int,
         extra["ngram_on_grammar"] = {"config": config_to_dict(ngram), "trials": len(fresh),
                                      "corpus": score_predictions(p, y, groups,
                                                                  sorted(set(groups)))}
+    if held_out or fresh_draws:
+        close = proba.max(axis=1) < CLOSE_CALL_P
+        extra["close_calls"] = {"threshold": CLOSE_CALL_P, "requests": int(close.sum()),
+                                "top1": {m: _top1(p, y, close)
+                                         for m, p in {**(held_out or {}), "bayes": proba}.items()}}
+    if fresh_draws:
+        n_subjects = len(set(groups)) - 1
+        per_subject = max(1, round(len(keys) / len(set(groups))))
+        draws = []
+        for _ in range(int(fresh_draws)):
+            train = {}
+            for s in range(n_subjects):
+                prefs = sample_preferences(rng, grammar)
+                train.update({(f"fresh{s}", t): [i + 1 for i in trial(prefs)]
+                              for t in range(1, per_subject + 1)})
+            robot, _ = fit_robot(train, len(ids))
+            p = robot.proba_rows([[ids[n] + 1 for n in sequences[k]] for k in keys])
+            draws.append({**{k: v for k, v in score_predictions(p, y, groups, sorted(set(groups)))
+                             .items() if k in ("median", "f1_pooled", "top1", "log_loss")},
+                          "close_calls_top1": _top1(p, y, close)})
+        extra["fresh_subjects"] = {"draws": draws, "subjects": n_subjects,
+                                   "trials_per_subject": per_subject,
+                                   **{k: {"mean": float(np.mean([d[k] for d in draws])),
+                                          "sd": float(np.std([d[k] for d in draws])),
+                                          "min": float(np.min([d[k] for d in draws])),
+                                          "max": float(np.max([d[k] for d in draws]))}
+                                      for k in draws[0]}}
     return {**extra, "monte_carlo_trials": n_trials, "prefixes": len(table),
             "corpus": score_predictions(proba, y, groups, sorted(set(groups))),
             "expected": {"trials": max(1, n_trials // 5), "requests": int(fresh_y.size),
@@ -151,6 +197,11 @@ def bayes_limit(corpus: Corpus, n_trials: int, seed: int,
                          "top2": top_k_accuracy(fresh_proba, fresh_y, 2),
                          "f1_weighted": weighted_f1(fresh_proba, fresh_y),
                          "log_loss": log_loss(fresh_proba, fresh_y)}}
+
+
+def _top1(proba: np.ndarray, y: np.ndarray, mask: np.ndarray) -> float | None:
+    """Top-1 accuracy over the requests of ``mask`` (ids ``y`` 1..V); None if there are none."""
+    return top_k_accuracy(proba[mask], y[mask], 1) if mask.any() else None
 
 
 def method_table(results: dict) -> str:
@@ -264,13 +315,46 @@ def markdown(results: dict) -> str:
                       + f", temperature 1) counted on {g['trials']} Monte Carlo trials instead of "
                       f"{corpus['subjects'] - 1} training subjects scores on this corpus: weighted F1 median "
                       f"{c['median']:.3f} +- {c['mad']:.3f}, pooled {c['f1_pooled']:.3f}, top-1 "
-                      f"{c['top1']:.3f}, log loss {c['log_loss']:.3f}; what separates the robot "
-                      f"from the limit is what a few subjects' trials can estimate, not what its "
-                      f"contexts can see.", ""]
+                      f"{c['top1']:.3f}, log loss {c['log_loss']:.3f}: its contexts see nearly "
+                      f"what the limit sees.", ""]
+        lines += _fresh_and_close_calls(b, corpus["subjects"])
     lines.append("Our numbers come from the synthetic corpus (its stochastic request grammar, "
                  "or_env/procedure.py), not from the paper's recordings; the paper's are printed "
                  "beside them as anchors only.")
     return "\n".join(lines) + "\n"
+
+
+def _fresh_and_close_calls(b: dict, n_subjects: int) -> list[str]:
+    """What keeps the leave-one-subject-out robot from the limit (:func:`bayes_limit`)."""
+    lines = []
+    if "fresh_subjects" in b:
+        f = b["fresh_subjects"]
+
+        def cell(key: str) -> str:
+            return f"{f[key]['mean']:.3f} +- {f[key]['sd']:.3f}"
+
+        lines += [f"How much a score moves with which surgeons the model learnt from: the robot "
+                  f"refitted on {f['subjects']} subjects x {f['trials_per_subject']} trials drawn "
+                  f"fresh from the grammar (as much data as a fold has, none of it from this "
+                  f"corpus), {len(f['draws'])} draws, each scored on every subject of this "
+                  f"corpus; mean +- sd over the draws: weighted F1 median {cell('median')} "
+                  f"(from {f['median']['min']:.3f} to {f['median']['max']:.3f}), pooled "
+                  f"{cell('f1_pooled')}, top-1 {cell('top1')}, log loss {cell('log_loss')}.", ""]
+    if "close_calls" in b:
+        c = b["close_calls"]
+        top1 = {**c["top1"]}
+        if "fresh_subjects" in b:
+            top1["robot trained on fresh subjects (mean of the draws)"] = \
+                b["fresh_subjects"]["close_calls_top1"]["mean"]
+        lines += [f"Close calls: the {c['requests']} requests where the limit's own top "
+                  f"probability is below {c['threshold']:g}, branches of the grammar decided by a "
+                  f"habit that differs between subjects. Top-1 there: "
+                  + ", ".join(f"{LABELS.get(m, m)} {v:.3f}" for m, v in top1.items()
+                              if v is not None)
+                  + f". A fold's training subjects are the other {n_subjects - 1} of the same "
+                  f"{n_subjects}, so at such a branch their majority leans, if anything, away "
+                  f"from the held-out subject's own habit; fresh subjects' does not.", ""]
+    return lines
 
 
 def plot_reliability(results: dict, path: Path) -> None:

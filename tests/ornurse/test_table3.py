@@ -41,6 +41,25 @@ def test_the_bayes_limit_of_the_grammar_is_near_four_in_five_right():
     assert first["n"] >= 9 and first["accuracy"] > 0.9
 
 
+def test_close_calls_are_the_habit_branches_and_fresh_subjects_refit_the_robot_on_as_many():
+    corpus = grammar_corpus()
+    seqs = corpus.instrument_sequences()
+    ids = {n: i + 1 for i, n in enumerate(corpus.instruments)}
+    y = np.asarray([ids[n] for names in seqs.values() for n in names])
+    oracle = np.eye(len(ids))[y - 1]  # one-hot of the truth, in the corpus's request order
+    limit = bayes_limit(corpus, n_trials=3000, seed=0, held_out={"oracle": oracle},
+                        fresh_draws=1)
+    close = limit["close_calls"]
+    # every trial's second request is the forceps-or-retractor habit (population 0.5 : 0.5)
+    assert close["requests"] >= 9 and close["threshold"] == 0.6
+    assert close["top1"]["oracle"] == 1.0 and close["top1"]["bayes"] <= 0.75
+    fresh = limit["fresh_subjects"]
+    assert (fresh["subjects"], fresh["trials_per_subject"], len(fresh["draws"])) == (2, 3, 1)
+    assert 0.4 < fresh["top1"]["mean"] <= 1.0 and fresh["top1"]["sd"] == 0.0
+    assert fresh["median"]["min"] == fresh["median"]["max"] == fresh["draws"][0]["median"]
+    assert set(fresh["draws"][0]) == {"median", "f1_pooled", "top1", "log_loss", "close_calls_top1"}
+
+
 @pytest.mark.parametrize("no_oversampling, stem", [(False, "table3"), (True, "next_instrument")])
 def test_the_experiment_reads_an_events_only_corpus_and_names_its_protocol(tmp_path,
                                                                           no_oversampling, stem):

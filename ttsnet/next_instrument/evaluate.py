@@ -57,7 +57,8 @@ def check_requests(corpus: Corpus) -> None:
 def evaluate_next_instrument(corpus: Corpus, methods: Sequence[str] = TABLE3_METHODS,
                              seed: int = 0, n_jobs: int = 1,
                              hmm_params: Mapping[str, Any] | None = None,
-                             oversample: bool = True, progress: bool = False) -> dict[str, Any]:
+                             oversample: bool = True, progress: bool = False,
+                             return_proba: bool = False) -> dict[str, Any]:
     """Leave-one-subject-out scores of each method on the corpus's instrument requests.
 
     Returns ``{"methods": {name: {"median", "mad", "top1", "top2", "log_loss", "brier", "ece",
@@ -69,7 +70,9 @@ def evaluate_next_instrument(corpus: Corpus, methods: Sequence[str] = TABLE3_MET
     wall. Folds run through :func:`ttsnet.loso.run_folds` with ``n_jobs`` workers; each (method,
     fold) draws its seed from ``seed`` alone, so the result does not depend on ``n_jobs``.
     ``oversample`` applies to the six Table 3 methods (the paper's protocol); ``hmm_params``
-    override :class:`InstrumentHMM` defaults.
+    override :class:`InstrumentHMM` defaults. With ``return_proba`` each method also holds
+    ``"proba"``: its held-out (requests, instruments) probabilities, requests in the order of
+    ``corpus.instrument_sequences()`` (for analyses by kind of request; not JSON-able).
     """
     started = time.perf_counter()
     methods = list(methods)
@@ -112,6 +115,8 @@ def evaluate_next_instrument(corpus: Corpus, methods: Sequence[str] = TABLE3_MET
             proba[groups == subject] = fold[method]["proba"]
         report["methods"][method] = score_predictions(proba, y, groups, subjects)
         report["methods"][method]["cpu_s"] = float(sum(fold[method]["cpu_s"] for fold in folds))
+        if return_proba:
+            report["methods"][method]["proba"] = proba
     report["corpus"] = {"subjects": len(subjects),
                         "trials": sum(1 for names in sequences.values() if names),
                         "requests": int(y.size), "instruments": list(corpus.instruments)}

@@ -1,0 +1,35 @@
+"""The learning-curve experiment: the same held-out subjects in every corpus size."""
+
+import pytest
+
+from ornurse.experiments.learning_curve import (LearningCurveConfig, held_out_part, markdown,
+                                                run_learning_curve, same_part)
+from or_env.surgeon import SurgeonConfig, SyntheticSurgeon
+from ttsnet.errors import ConfigError
+
+
+def test_a_larger_corpus_holds_the_smaller_ones_subjects_unchanged():
+    small = SyntheticSurgeon(SurgeonConfig(n_subjects=3, n_trials=1, seed=2)).corpus()
+    large = SyntheticSurgeon(SurgeonConfig(n_subjects=5, n_trials=1, seed=2)).corpus()
+    held = ["S01", "S02"]
+    assert same_part(held_out_part(small, held), held_out_part(large, held))
+    assert len(held_out_part(large, held)[0]) == sum(e.subject in held for e in small.events)
+    assert not same_part(held_out_part(small, ["S01"]), held_out_part(large, ["S02"]))
+
+
+@pytest.mark.parametrize("subjects,folds", [((12, 24), 13), ((4, 8), 1)])
+def test_corpus_sizes_must_hold_the_held_out_subjects(subjects, folds):
+    with pytest.raises(ConfigError, match="learning_curve"):
+        run_learning_curve(LearningCurveConfig(subjects=subjects, folds=folds))
+
+
+def test_the_report_has_a_row_per_method_and_corpus_size():
+    curve = {"f1": {"0.1": 0.5, "0.5": 0.6, "1.0": 0.7}, "auc": 0.6,
+             "roc_auc": {"0.1": 0.6, "0.5": 0.7, "1.0": 0.8}}
+    rows = [{"subjects": n, "training_subjects": n - 1, "seconds": 1.0,
+             "methods": {"ttsnet": curve, "rf-stats": curve}} for n in (12, 24)]
+    results = {"config": {"seed": 0, "quick": False, "jobs": 2, "methods": ["ttsnet", "rf-stats"]},
+               "machine": {"cores": 2}, "held_out": ["S01", "S02"], "rows": rows}
+    text = markdown(results)
+    assert text.count("| TTSNet |") == 2 and "| TTSNet | 23 | 0.500 | 0.600 | 0.700 | 0.600 |" in text
+    assert "S01..S02" in text and "24 subjects 1 s" in text
