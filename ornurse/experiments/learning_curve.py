@@ -49,6 +49,8 @@ def held_out_part(corpus, subjects) -> tuple[list, dict]:
 
 
 def same_part(a: tuple[list, dict], b: tuple[list, dict]) -> bool:
+    """Whether two :func:`held_out_part` results hold the same events and streams (dropouts,
+    NaN, included)."""
     return a[0] == b[0] and a[1].keys() == b[1].keys() and all(
         np.array_equal(a[1][k], b[1][k], equal_nan=True) for k in a[1])
 
@@ -60,7 +62,8 @@ def run_learning_curve(config: LearningCurveConfig = LearningCurveConfig()) -> d
 
     if config.folds < 2 or any(int(n) < config.folds for n in config.subjects):
         raise ConfigError(f"learning_curve: every corpus size needs at least the "
-                          f"{config.folds} subjects held out (and at least 2 held out), got {config.subjects}")
+                          f"{config.folds} subjects held out (and at least 2 held out), got "
+                          f"{config.subjects}")
     options = dict(methods=tuple(config.methods), seed=config.seed, max_folds=config.folds)
     eval_config = EvalConfig.quick_config(**options) if config.quick else EvalConfig(**options)
     rows, reference = [], None
@@ -89,13 +92,14 @@ def _cell(value) -> str:
 
 
 def markdown(results: dict) -> str:
-    from ornurse.experiments.figure14 import LABELS
+    from ornurse.experiments.figure14 import LABELS, paired_table
 
     cfg, m = results["config"], results["machine"]
     held = results["held_out"]
     lines = [f"`{results.get('command', '')}`", "",
-             f"The same {len(held)} held-out subjects ({held[0]}..{held[-1]}: the first subjects of every corpus, "
-             f"identical in each, checked), {'quick' if cfg['quick'] else 'full'} protocol, "
+             f"The same {len(held)} held-out subjects ({held[0]}..{held[-1]}: the first subjects "
+             f"of every corpus, identical in each, checked), "
+             f"{'quick' if cfg['quick'] else 'full'} protocol, "
              f"synthetic surgeon seed {cfg['seed']}; each row adds training subjects only. "
              "Mean over the held-out subjects; AUC is the area under F1(tau) over all taus.", "",
              "| method | training subjects | F1@" + " | F1@".join(SHOWN_TAUS) + " | AUC | ROC@"
@@ -109,6 +113,13 @@ def markdown(results: dict) -> str:
                          + " | ".join(_cell(r["f1"].get(k)) for k in SHOWN_TAUS)
                          + f" | {r['auc']:.3f} | "
                          + " | ".join(_cell(roc.get(k)) for k in SHOWN_TAUS) + " |")
+    if "ttsnet" in cfg["methods"] and len(cfg["methods"]) > 1:
+        lines += ["", "TTSNet minus each other method, fold by fold on the same held-out "
+                  "subjects (mean difference, folds where TTSNet is ahead, two-sided Wilcoxon "
+                  "signed-rank p):"]
+        for row in results["rows"]:
+            lines += ["", f"{row['training_subjects']} training subjects:", "",
+                      paired_table(row["methods"])]
     lines += ["", "Run time per corpus size (all methods, " f"{cfg['jobs']} job(s), {m['cores']} cores): "
               + ", ".join(f"{row['subjects']} subjects {row['seconds']:.0f} s" for row in results["rows"])
               + "."]

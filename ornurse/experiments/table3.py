@@ -189,7 +189,7 @@ def bayes_limit(corpus: Corpus, n_trials: int, seed: int,
                                           "sd": float(np.std([d[k] for d in draws])),
                                           "min": float(np.min([d[k] for d in draws])),
                                           "max": float(np.max([d[k] for d in draws]))}
-                                      for k in draws[0]}}
+                                      for k in draws[0] if draws[0][k] is not None}}
     return {**extra, "monte_carlo_trials": n_trials, "prefixes": len(table),
             "corpus": score_predictions(proba, y, groups, sorted(set(groups))),
             "expected": {"trials": max(1, n_trials // 5), "requests": int(fresh_y.size),
@@ -343,9 +343,10 @@ def _fresh_and_close_calls(b: dict, n_subjects: int) -> list[str]:
     if "close_calls" in b:
         c = b["close_calls"]
         top1 = {**c["top1"]}
-        if "fresh_subjects" in b:
-            top1["robot trained on fresh subjects (mean of the draws)"] = \
-                b["fresh_subjects"]["close_calls_top1"]["mean"]
+        fresh = b.get("fresh_subjects", {}).get("close_calls_top1")
+        if fresh:
+            top1[f"robot trained on fresh subjects (mean of the draws; sd {fresh['sd']:.3f})"] = \
+                fresh["mean"]
         lines += [f"Close calls: the {c['requests']} requests where the limit's own top "
                   f"probability is below {c['threshold']:g}, branches of the grammar decided by a "
                   f"habit that differs between subjects. Top-1 there: "

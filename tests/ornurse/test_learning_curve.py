@@ -24,8 +24,9 @@ def test_corpus_sizes_must_hold_the_held_out_subjects(subjects, folds):
 
 
 def test_the_report_has_a_row_per_method_and_corpus_size():
-    curve = {"f1": {"0.1": 0.5, "0.5": 0.6, "1.0": 0.7}, "auc": 0.6,
-             "roc_auc": {"0.1": 0.6, "0.5": 0.7, "1.0": 0.8}}
+    f1 = {"0.1": 0.5, "0.5": 0.6, "1.0": 0.7}
+    folds = [{"subject": s, "f1": f1, "roc_auc": {"0.1": 0.6}} for s in ("S01", "S02")]
+    curve = {"f1": f1, "auc": 0.6, "roc_auc": {"0.1": 0.6, "0.5": 0.7, "1.0": 0.8}, "folds": folds}
     rows = [{"subjects": n, "training_subjects": n - 1, "seconds": 1.0,
              "methods": {"ttsnet": curve, "rf-stats": curve}} for n in (12, 24)]
     results = {"config": {"seed": 0, "quick": False, "jobs": 2, "methods": ["ttsnet", "rf-stats"]},
@@ -33,3 +34,6 @@ def test_the_report_has_a_row_per_method_and_corpus_size():
     text = markdown(results)
     assert text.count("| TTSNet |") == 2 and "| TTSNet | 23 | 0.500 | 0.600 | 0.700 | 0.600 |" in text
     assert "S01..S02" in text and "24 subjects 1 s" in text
+    # one paired table per size: the same per-fold scores differ by nothing
+    assert text.count("training subjects:") == 2
+    assert "| random forest on per-channel statistics | +0.000 | 0 of 2 | 1.000 |" in text
