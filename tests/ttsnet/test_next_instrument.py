@@ -404,3 +404,18 @@ def test_objects_command_reports_bad_input_as_one_error_line(tmp_path, capsys, s
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("ornurse objects: error:") and message in err[0]
     assert not (tmp_path / "o.json").exists()
+
+
+def test_return_proba_gives_the_held_out_probabilities_the_scores_were_computed_from():
+    corpus = make_corpus({(f"S{s}", t): list(np.random.default_rng(10 * s + t).choice(TOOLS, 9))
+                          for s in range(3) for t in range(2)})
+    plain = evaluate_next_instrument(corpus, methods=["counts"])
+    result = evaluate_next_instrument(corpus, methods=["counts"], return_proba=True)
+    proba = result["methods"]["counts"].pop("proba")
+    ids = {name: i + 1 for i, name in enumerate(TOOLS)}
+    y = np.asarray([ids[n] for names in corpus.instrument_sequences().values() for n in names])
+    assert proba.shape == (54, len(TOOLS)) and np.allclose(proba.sum(axis=1), 1.0)
+    assert np.mean(proba.argmax(axis=1) + 1 == y) == result["methods"]["counts"]["top1"]
+    assert "proba" not in plain["methods"]["counts"]
+    assert {k: v for k, v in result["methods"]["counts"].items() if k != "cpu_s"} == \
+        {k: v for k, v in plain["methods"]["counts"].items() if k != "cpu_s"}
