@@ -153,6 +153,7 @@ def bayes_limit(corpus: Corpus, n_trials: int, seed: int,
     keys = [k for k, names in sequences.items() if names]
     proba, y = predict([[ids[n] for n in sequences[k]] for k in keys])
     groups = np.asarray([k[0] for k in keys for _ in sequences[k]])
+    subjects = sorted(set(groups))
     fresh = [trial() for _ in range(max(1, n_trials // 5))]
     fresh_proba, fresh_y = predict(fresh)
     extra = {}
@@ -162,15 +163,15 @@ def bayes_limit(corpus: Corpus, n_trials: int, seed: int,
         p = counted.proba_rows([[ids[n] + 1 for n in sequences[k]] for k in keys], ngram)
         extra["ngram_on_grammar"] = {"config": config_to_dict(ngram), "trials": len(fresh),
                                      "corpus": score_predictions(p, y, groups,
-                                                                 sorted(set(groups)))}
+                                                                 subjects)}
     if held_out or fresh_draws:
         close = proba.max(axis=1) < CLOSE_CALL_P
         extra["close_calls"] = {"threshold": CLOSE_CALL_P, "requests": int(close.sum()),
                                 "top1": {m: _top1(p, y, close)
                                          for m, p in {**(held_out or {}), "bayes": proba}.items()}}
     if fresh_draws:
-        n_subjects = len(set(groups)) - 1
-        per_subject = max(1, round(len(keys) / len(set(groups))))
+        n_subjects = len(subjects) - 1
+        per_subject = max(1, round(len(keys) / len(subjects)))
         draws = []
         for _ in range(int(fresh_draws)):
             train = {}
@@ -180,7 +181,7 @@ def bayes_limit(corpus: Corpus, n_trials: int, seed: int,
                               for t in range(1, per_subject + 1)})
             robot, _ = fit_robot(train, len(ids))
             p = robot.proba_rows([[ids[n] + 1 for n in sequences[k]] for k in keys])
-            draws.append({**{k: v for k, v in score_predictions(p, y, groups, sorted(set(groups)))
+            draws.append({**{k: v for k, v in score_predictions(p, y, groups, subjects)
                              .items() if k in ("median", "f1_pooled", "top1", "log_loss")},
                           "close_calls_top1": _top1(p, y, close)})
         extra["fresh_subjects"] = {"draws": draws, "subjects": n_subjects,
@@ -191,7 +192,7 @@ def bayes_limit(corpus: Corpus, n_trials: int, seed: int,
                                           "max": float(np.max([d[k] for d in draws]))}
                                       for k in draws[0] if draws[0][k] is not None}}
     return {**extra, "monte_carlo_trials": n_trials, "prefixes": len(table),
-            "corpus": score_predictions(proba, y, groups, sorted(set(groups))),
+            "corpus": score_predictions(proba, y, groups, subjects),
             "expected": {"trials": max(1, n_trials // 5), "requests": int(fresh_y.size),
                          "top1": top_k_accuracy(fresh_proba, fresh_y, 1),
                          "top2": top_k_accuracy(fresh_proba, fresh_y, 2),
