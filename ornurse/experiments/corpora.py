@@ -3,11 +3,14 @@ results go."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import platform
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Sequence
+
+import numpy as np
 
 from ttsnet.corpus import Corpus, load_corpus
 
@@ -25,6 +28,25 @@ def experiment_corpus(path: Path | None, seed: int = 0, *, signals: bool = True
     corpus = default_corpus(seed)
     return corpus, (f"synthetic default corpus (SurgeonConfig(seed={seed}): "
                     f"{len(corpus.subjects)} subjects, {len(corpus.events)} events)")
+
+
+def subset(corpus: Corpus, subjects: Sequence[str]) -> Corpus:
+    """The recordings and events of ``subjects`` only."""
+    keep = set(subjects)
+    return Corpus(corpus.rate_hz, corpus.channels, corpus.instruments,
+                  [e for e in corpus.events if e.subject in keep],
+                  {k: r for k, r in corpus.recordings.items() if k[0] in keep})
+
+
+def fingerprint(corpus: Corpus) -> str:
+    """A digest of the corpus's content (events and signals), for cache keys."""
+    h = hashlib.sha256(json.dumps([corpus.rate_hz, list(corpus.channels), list(corpus.instruments)]).encode())
+    for e in sorted(corpus.events, key=lambda e: (e.subject, e.trial, e.start)):
+        h.update(repr((e.subject, e.trial, e.start, e.end, e.label, e.instrument)).encode())
+    for key in sorted(corpus.recordings):
+        h.update(repr(key).encode())
+        h.update(np.ascontiguousarray(corpus.recordings[key].signals).tobytes())
+    return h.hexdigest()[:16]
 
 
 def machine() -> dict:

@@ -32,7 +32,7 @@ import json
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Callable
 
 import numpy as np
 
@@ -49,6 +49,7 @@ from controllers.turn import LazyTurn
 from or_env.channels import RATE_HZ
 from or_env.env import EnvConfig, ScrubNurseEnv
 from or_env.surgeon import SurgeonConfig, SyntheticSurgeon
+from ornurse.experiments.corpora import fingerprint, subset
 from ttsnet.corpus import Corpus
 from ttsnet.errors import ConfigError
 from ttsnet.loso import run_folds, split_subjects
@@ -109,25 +110,6 @@ class EfficiencyConfig:
         if not 0.0 <= self.wrong_budget_now <= self.wrong_budget_when <= 1.0:
             raise ConfigError("0 <= wrong_budget_now <= wrong_budget_when <= 1 is required, got "
                               f"{self.wrong_budget_now}, {self.wrong_budget_when}")
-
-
-def subset(corpus: Corpus, subjects: Sequence[str]) -> Corpus:
-    """The recordings and events of ``subjects`` only."""
-    keep = set(subjects)
-    return Corpus(corpus.rate_hz, corpus.channels, corpus.instruments,
-                  [e for e in corpus.events if e.subject in keep],
-                  {k: r for k, r in corpus.recordings.items() if k[0] in keep})
-
-
-def fingerprint(corpus: Corpus) -> str:
-    """A digest of the corpus's content (events and signals), for cache keys."""
-    h = hashlib.sha256(json.dumps([corpus.rate_hz, list(corpus.channels), list(corpus.instruments)]).encode())
-    for e in sorted(corpus.events, key=lambda e: (e.subject, e.trial, e.start)):
-        h.update(repr((e.subject, e.trial, e.start, e.end, e.label, e.instrument)).encode())
-    for key in sorted(corpus.recordings):
-        h.update(repr(key).encode())
-        h.update(np.ascontiguousarray(corpus.recordings[key].signals).tobytes())
-    return h.hexdigest()[:16]
 
 
 @functools.lru_cache(maxsize=1)

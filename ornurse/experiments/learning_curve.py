@@ -20,9 +20,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-
-from ornurse.experiments.corpora import machine, write_json_and_markdown
+from ornurse.experiments.corpora import fingerprint, machine, subset, write_json_and_markdown
 
 SHOWN_TAUS = ("0.1", "0.5", "1.0")
 
@@ -42,19 +40,6 @@ class LearningCurveConfig:
 CONFIG = LearningCurveConfig
 
 
-def held_out_part(corpus, subjects) -> tuple[list, dict]:
-    """The events and recordings of ``subjects`` in ``corpus``."""
-    return ([e for e in corpus.events if e.subject in subjects],
-            {k: r.signals for k, r in corpus.recordings.items() if k[0] in subjects})
-
-
-def same_part(a: tuple[list, dict], b: tuple[list, dict]) -> bool:
-    """Whether two :func:`held_out_part` results hold the same events and streams (dropouts,
-    NaN, included)."""
-    return a[0] == b[0] and a[1].keys() == b[1].keys() and all(
-        np.array_equal(a[1][k], b[1][k], equal_nan=True) for k in a[1])
-
-
 def run_learning_curve(config: LearningCurveConfig = LearningCurveConfig()) -> dict:
     from or_env.surgeon import SurgeonConfig, SyntheticSurgeon
     from ttsnet.errors import ConfigError
@@ -70,17 +55,17 @@ def run_learning_curve(config: LearningCurveConfig = LearningCurveConfig()) -> d
     for n in sorted(int(n) for n in config.subjects):
         corpus = SyntheticSurgeon(SurgeonConfig(n_subjects=n, seed=config.seed)).corpus()
         held_out = corpus.subjects[: config.folds]
-        part = held_out_part(corpus, held_out)
+        part = subset(corpus, held_out)
         # The claim "the same held-out subjects" is checked, not assumed.
         if reference is None:
-            reference = (held_out, part)
-        elif held_out != reference[0] or not same_part(part, reference[1]):
+            reference = (held_out, fingerprint(part))
+        elif (held_out, fingerprint(part)) != reference:
             raise RuntimeError(f"learning_curve: the held-out subjects of the {n}-subject corpus "
                                "differ from those of the smallest one")
         start = time.perf_counter()
         results = evaluate(corpus, eval_config, n_jobs=config.jobs, progress=True)
         rows.append({"subjects": n, "training_subjects": n - 1, "events": len(corpus.events),
-                     "held_out_events": len(part[0]),
+                     "held_out_events": len(part.events),
                      "seconds": round(time.perf_counter() - start, 1),
                      "methods": results["methods"]})
     return {"config": {k: list(v) if isinstance(v, tuple) else v for k, v in vars(config).items()},

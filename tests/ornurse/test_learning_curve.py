@@ -2,8 +2,8 @@
 
 import pytest
 
-from ornurse.experiments.learning_curve import (LearningCurveConfig, held_out_part, markdown,
-                                                run_learning_curve, same_part)
+from ornurse.experiments.corpora import fingerprint, subset
+from ornurse.experiments.learning_curve import LearningCurveConfig, markdown, run_learning_curve
 from or_env.surgeon import SurgeonConfig, SyntheticSurgeon
 from ttsnet.errors import ConfigError
 
@@ -12,9 +12,9 @@ def test_a_larger_corpus_holds_the_smaller_ones_subjects_unchanged():
     small = SyntheticSurgeon(SurgeonConfig(n_subjects=3, n_trials=1, seed=2)).corpus()
     large = SyntheticSurgeon(SurgeonConfig(n_subjects=5, n_trials=1, seed=2)).corpus()
     held = ["S01", "S02"]
-    assert same_part(held_out_part(small, held), held_out_part(large, held))
-    assert len(held_out_part(large, held)[0]) == sum(e.subject in held for e in small.events)
-    assert not same_part(held_out_part(small, ["S01"]), held_out_part(large, ["S02"]))
+    assert fingerprint(subset(small, held)) == fingerprint(subset(large, held))
+    assert len(subset(large, held).events) == sum(e.subject in held for e in small.events)
+    assert fingerprint(subset(small, ["S01"])) != fingerprint(subset(large, ["S02"]))
 
 
 @pytest.mark.parametrize("subjects,folds", [((12, 24), 13), ((4, 8), 1)])
