@@ -52,6 +52,28 @@ def test_feature_rows_encode_recent_ids_counts_run_length_position_and_the_trial
     assert trial_features([1, 2], V, position=9, final=True)[-1, o] == pytest.approx(np.log1p(9))
 
 
+def test_the_regression_fits_and_predicts_the_same_from_dense_and_sparse_rows():
+    from scipy import sparse
+
+    trials = list(counted_trials().values())
+    X = np.vstack([trial_features(ids, 4) for ids in trials])
+    y = np.concatenate(trials)
+    dense = FeatureModel(4, C=1.0).fit_features(X, y)
+    packed = FeatureModel(4, C=1.0).fit_features(sparse.csr_matrix(X), y)
+    np.testing.assert_allclose(packed.coef_, dense.coef_)
+    np.testing.assert_allclose(packed.proba_features(sparse.csr_matrix(X)),
+                               dense.proba_features(X))
+    assert dense.proba_features(X).argmax(axis=1).tolist() != [0] * len(y)
+
+
+def test_the_last_row_alone_equals_the_last_of_all_rows():
+    ids = [1, 2, 2, 3, 1, 1, 1, 4, 2]
+    for final, position in ((False, None), (True, None), (True, 20)):
+        every = trial_features(ids, 4, position, final=final)
+        np.testing.assert_array_equal(trial_features(ids, 4, position, final=final,
+                                                     last_only=True), every[-1:])
+
+
 def test_the_first_row_of_a_trial_sees_only_the_start_of_the_trial():
     row = trial_features([2, 3], 3)[0]
     recent = row[:RECENT * 4].reshape(RECENT, 4)

@@ -85,6 +85,18 @@ def test_a_trial_of_thousands_of_requests_is_counted_and_predicted_quickly():
     assert rows.shape == (3000, 6) and time.perf_counter() - started < 5.0
 
 
+def test_predictions_along_a_long_trial_equal_those_from_each_whole_history():
+    # proba_rows looks only at a window of the latest ids (linear cost in the trial's length);
+    # long runs of one instrument check that the window keeps the capped run length
+    rng = np.random.default_rng(3)
+    trial = np.repeat(rng.integers(1, 5, size=60), rng.integers(1, 12, size=60)).tolist()
+    model = NgramModel(4, 5).fit([trial, trial[::-1]])
+    configs = [NgramConfig(context=k, run_length=run) for k in (0, 2, 5) for run in (False, True)]
+    whole = model.proba_histories([trial[:t] for t in range(len(trial))], configs)
+    assert len(trial) > 100
+    np.testing.assert_array_equal(model.proba_rows_many([trial], configs), whole)
+
+
 def test_bad_ngram_settings_are_value_errors_naming_the_field():
     for bad, field in (({"context": -1}, "context"), ({"smoothing": "laplace"}, "smoothing"),
                        ({"discount": 1.0}, "discount"), ({"temperature": 0.0}, "temperature")):

@@ -22,6 +22,7 @@ import warnings
 from collections.abc import Iterable, Sequence
 
 import numpy as np
+from scipy import sparse
 from scipy.special import softmax
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.linear_model import LogisticRegression
@@ -43,13 +44,15 @@ def n_features(n_instruments: int) -> int:
 
 
 def trial_features(ids: Sequence[int], n_instruments: int, position: int | None = None,
-                   final: bool = False) -> np.ndarray:
+                   final: bool = False, last_only: bool = False) -> np.ndarray:
     """Feature rows of one trial (ids 1..V): row t from the ids before request t, (len(ids), d);
     with ``final`` also one more row after the last id (the history ``ids`` itself), and
-    ``position`` (requests so far, >= len(ids)) overriding that row's position."""
+    ``position`` (requests so far, >= len(ids)) overriding that row's position. ``last_only``:
+    only the last of those rows, (1, d), at a cost that stays linear in ``len(ids)`` (the robot
+    asks this once per request during a trial)."""
     V = n_instruments
     n_rows = len(ids) + bool(final)
-    out = np.zeros((n_rows, n_features(V)))
+    out = np.zeros((1 if last_only else n_rows, n_features(V)))
     counts = np.zeros(V, dtype=np.int64)
     cache = np.zeros((V + 1, V))  # cache[a, j]: j followed a earlier in the trial
     run, last = 0, 0
@@ -59,14 +62,15 @@ def trial_features(ids: Sequence[int], n_instruments: int, position: int | None 
     o_pos = o_run + RUN_CAP + 1
     o_cache = o_pos + 2
     for t in range(n_rows):
-        row = out[t]
-        for k in range(RECENT):
-            row[k * (V + 1) + recent[-1 - k]] = 1.0
-        row[o_count + np.arange(V) * (COUNT_CAP + 1) + np.minimum(counts, COUNT_CAP)] = 1.0
-        row[o_run + min(run, RUN_CAP)] = 1.0
-        at = position if (final and t == n_rows - 1 and position is not None) else t
-        row[o_pos], row[o_pos + 1] = np.log1p(at), min(at, POSITION_CAP) / POSITION_CAP
-        row[o_cache:] = np.minimum(cache[last], CACHE_CAP) / CACHE_CAP
+        if not last_only or t == n_rows - 1:
+            row = out[-1 if last_only else t]
+            for k in range(RECENT):
+                row[k * (V + 1) + recent[-1 - k]] = 1.0
+            row[o_count + np.arange(V) * (COUNT_CAP + 1) + np.minimum(counts, COUNT_CAP)] = 1.0
+            row[o_run + min(run, RUN_CAP)] = 1.0
+            at = position if (final and t == n_rows - 1 and position is not None) else t
+            row[o_pos], row[o_pos + 1] = np.log1p(at), min(at, POSITION_CAP) / POSITION_CAP
+            row[o_cache:] = np.minimum(cache[last], CACHE_CAP) / CACHE_CAP
         if t == len(ids):
             break
         current = int(ids[t])
@@ -108,18 +112,23 @@ class FeatureModel:
         return self.fit_features(np.vstack([trial_features(ids, self.n_instruments)
                                             for ids in trials]), y)
 
-    def fit_features(self, X: np.ndarray, y: np.ndarray) -> FeatureModel:
-        """Fit on rows of :func:`trial_features` ``X`` (n, d) and their requested ids ``y``."""
+    def fit_features(self, X: np.ndarray | sparse.spmatrix, y: np.ndarray) -> FeatureModel:
+        """Fit on rows of :func:`trial_features` ``X`` (n, d; dense or sparse) and their
+        requested ids ``y``."""
         self.classes_ = np.unique(y)
         if self.classes_.size == 1:  # one instrument ever requested: it is certain
             self.coef_ = np.zeros((1, X.shape[1]))
             self.intercept_ = np.zeros(1)
             return self
-        # a loose tolerance is enough for probabilities scored by log loss; one BLAS thread,
-        # as threads only add overhead on matrices this small (several times the CPU time)
+        # The rows are mostly one-hot (about 1 in 7 entries set at 25 instruments), so a sparse
+        # matrix; Newton-CG reaches a lower loss than L-BFGS at the same tolerance in half the
+        # time on long trials (9600 requests: 1.2-1.7 s against 2.7-3.5 s a fit). A loose
+        # tolerance is enough for probabilities scored by log loss; one BLAS thread, as threads
+        # only add overhead on matrices this small (several times the CPU time)
         with warnings.catch_warnings(), threadpool_limits(limits=1, user_api="blas"):
             warnings.simplefilter("ignore", ConvergenceWarning)
-            lr = LogisticRegression(C=self.C, tol=1e-3, max_iter=500).fit(X, y)
+            lr = LogisticRegression(C=self.C, tol=1e-3, max_iter=500, solver="newton-cg"
+                                    ).fit(sparse.csr_matrix(X), y)
         coef, intercept = lr.coef_, lr.intercept_
         if self.classes_.size == 2:  # sklearn keeps one row for two classes
             coef, intercept = np.vstack([-coef / 2, coef / 2]), np.r_[-intercept / 2,
@@ -127,8 +136,8 @@ class FeatureModel:
         self.coef_, self.intercept_ = coef, intercept
         return self
 
-    def proba_features(self, X: np.ndarray) -> np.ndarray:
-        """(n, V) predictions for rows of :func:`trial_features`."""
+    def proba_features(self, X: np.ndarray | sparse.spmatrix) -> np.ndarray:
+        """(n, V) predictions for rows of :func:`trial_features` (dense or sparse)."""
         if self.coef_ is None:
             raise InputError("the FeatureModel is not fitted")
         out = np.zeros((X.shape[0], self.n_instruments))
@@ -146,7 +155,7 @@ class FeatureModel:
         """(V,) P(next id | ``history``), ``position`` the requests so far in the trial when
         ``history`` holds only the latest of them."""
         return self.proba_features(trial_features(history, self.n_instruments, position,
-                                          final=True)[-1:])[0]
+                                                  final=True, last_only=True))[0]
 
     def to_json(self) -> str:
         """The fitted coefficients as JSON."""

@@ -99,9 +99,8 @@ class NgramModel:
             for t in range(len(ids)):
                 if t:
                     run = run + 1 if t >= 2 and ids[t - 1] == ids[t - 2] else 1
-                history = padded[:K + t]
                 for k in range(K + 1):
-                    context = tuple(history[len(history) - k:])
+                    context = tuple(padded[K + t - k:K + t])
                     self.counts[k].setdefault(context, np.zeros(V))[ids[t] - 1] += 1
                     self.runs[k].setdefault(context + (-min(run, RUN_CAP),),
                                             np.zeros(V))[ids[t] - 1] += 1
@@ -124,7 +123,10 @@ class NgramModel:
     def proba_rows_many(self, trials: Iterable[Sequence[int]], configs: Sequence[NgramConfig]
                         ) -> np.ndarray:
         """(len(configs), n, V): :meth:`proba_rows` under each config."""
-        histories = [list(ids[:t]) for ids in trials for t in range(len(ids))]
+        # only the last max_context ids and the run length (capped) matter: a window of them
+        # keeps the cost linear in a trial's length
+        window = max(self.max_context, RUN_CAP)
+        histories = [ids[max(0, t - window):t] for ids in trials for t in range(len(ids))]
         return self.proba_histories(histories, configs)
 
     def proba_histories(self, histories: Sequence[Sequence[int]],
@@ -149,7 +151,7 @@ class NgramModel:
         run_raw, run_cont = np.zeros((K + 1, n, V)), np.zeros((K + 1, n, V))
         run_seen = np.zeros((K + 1, n), dtype=bool)
         for i, history in enumerate(histories):
-            padded = [0] * K + [int(h) for h in history]
+            padded = [0] * K + [int(h) for h in history[max(0, len(history) - K):]]
             run = 0
             while run < min(len(history), RUN_CAP) and history[-1 - run] == history[-1]:
                 run += 1

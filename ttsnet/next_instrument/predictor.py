@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy import sparse
 from sklearn.utils.validation import check_is_fitted
 
 from ttsnet.corpus import Corpus
@@ -77,7 +78,8 @@ def _held_out(trials, n_instruments: int, grid: list[NgramConfig], feature_c: Se
     trials = dict(trials)
     rows = None
     if feature_c:
-        rows = (np.vstack([trial_features(ids, n_instruments) for ids in trials.values()]),
+        rows = (sparse.csr_matrix(np.vstack([trial_features(ids, n_instruments)
+                                             for ids in trials.values()])),
                 np.asarray([i for ids in trials.values() for i in ids], dtype=np.int64))
     folds = run_folds(_inner_fold, (trials, n_instruments, rows), subjects,
                       (grid, tuple(feature_c)))
