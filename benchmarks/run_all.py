@@ -24,6 +24,7 @@ BENCHMARKS = (
     ("figure14.py", [], ["--quick"]),
     ("table3.py", [], []),
     ("table3.py", ["--no-oversampling"], []),
+    ("objects_scaling.py", [], ["--lengths", "25,50"]),
     ("streaming.py", [], ["--quick"]),
     ("efficiency.py", [], ["--quick"]),
 )

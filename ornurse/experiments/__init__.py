@@ -54,6 +54,8 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
                "the same held-out subjects, more training subjects: does a gap or a target close?"),
     Experiment("eval_scaling", "ornurse.experiments.eval_scaling",
                "turn-taking evaluation time against corpus size"),
+    Experiment("objects_scaling", "ornurse.experiments.objects_scaling",
+               "next-instrument evaluation time against trial length"),
     Experiment("table3", "ornurse.experiments.table3",
                "next-instrument prediction: Table 3, the robot's model, the Bayes limit"),
 )}

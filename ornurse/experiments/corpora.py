@@ -56,6 +56,15 @@ def machine() -> dict:
             "platform": platform.platform()}
 
 
+def growth_exponent(sizes, seconds) -> float | None:
+    """The least-squares slope of log(seconds) against log(sizes): 1 is linear growth; None
+    with fewer than two sizes."""
+    if len(sizes) < 2:
+        return None
+    return float(np.polyfit(np.log(np.asarray(sizes, dtype=float)),
+                            np.log(np.maximum(np.asarray(seconds, dtype=float), 1e-9)), 1)[0])
+
+
 def write_json_and_markdown(results: dict, directory: Path, stem: str,
                             markdown: Callable[[dict], str]) -> list[Path]:
     """``stem.json`` (the results) and ``stem.md`` (``markdown(results)``) in ``directory``."""

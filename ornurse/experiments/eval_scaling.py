@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ornurse.experiments.corpora import machine, write_json_and_markdown
+from ornurse.experiments.corpora import growth_exponent, machine, write_json_and_markdown
 
 
 @dataclass(frozen=True)
@@ -55,9 +55,8 @@ def run_eval_scaling(config: EvalScalingConfig = EvalScalingConfig()) -> dict:
                                         if k in r.get("roc_auc", {})}}
                         for m, r in results["methods"].items()},
         })
-    x = np.log([r["train_events_per_fold"] for r in rows])
-    y = np.log([r["seconds_per_fold"] for r in rows])
-    exponent = float(np.polyfit(x, y, 1)[0]) if len(rows) >= 2 else None
+    exponent = growth_exponent([r["train_events_per_fold"] for r in rows],
+                               [r["seconds_per_fold"] for r in rows])
     return {"config": {k: list(v) if isinstance(v, tuple) else v for k, v in vars(config).items()},
             "rows": rows, "growth_exponent": exponent, "machine": machine()}
 

@@ -1,0 +1,38 @@
+"""The next-instrument scaling experiment: corpora of growing trial length from one grammar."""
+
+import pytest
+
+from ornurse.experiments.objects_scaling import (
+    ObjectsScalingConfig,
+    markdown,
+    markov_sequences,
+    run_objects_scaling,
+)
+from ttsnet.errors import ConfigError
+
+SMALL = ObjectsScalingConfig(lengths=(6, 12), subjects=3, trials=2, instruments=4, seed=5)
+
+
+def test_every_trial_has_the_length_asked_for_and_a_seed_gives_the_same_sequences():
+    sequences, names = markov_sequences(SMALL, 12)
+    assert len(sequences) == 6 and {len(s) for s in sequences.values()} == {12}
+    assert set().union(*map(set, sequences.values())) <= set(names) and len(names) == 4
+    assert markov_sequences(SMALL, 12) == (sequences, names)
+    assert markov_sequences(ObjectsScalingConfig(subjects=3, trials=2, instruments=4, seed=6),
+                            12)[0] != sequences
+
+
+def test_the_report_has_a_row_per_length_with_each_methods_cost_and_scores():
+    results = run_objects_scaling(SMALL)
+    assert [r["length"] for r in results["rows"]] == [6, 12]
+    assert [r["requests"] for r in results["rows"]] == [36, 72]
+    for row in results["rows"]:
+        assert set(row["methods"]) == {"counts", "robot"}
+        assert all(0.0 <= m["top1"] <= 1.0 and m["cpu_s"] >= 0.0 for m in row["methods"].values())
+    assert set(results["growth_exponent"]) == {"counts", "robot"}
+    assert "| 12 | 72 |" in markdown(results)
+
+
+def test_a_corpus_that_leave_one_subject_out_cannot_split_is_a_config_error():
+    with pytest.raises(ConfigError, match="subjects >= 2"):
+        markov_sequences(ObjectsScalingConfig(subjects=1), 10)
