@@ -56,6 +56,11 @@ def machine() -> dict:
             "platform": platform.platform()}
 
 
+def config_record(config) -> dict:
+    """An experiment config dataclass as a JSON-able dict (tuples as lists), for its results."""
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in vars(config).items()}
+
+
 def growth_exponent(sizes, seconds) -> float | None:
     """The least-squares slope of log(seconds) against log(sizes): 1 is linear growth; None
     with fewer than two sizes."""

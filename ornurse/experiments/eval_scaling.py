@@ -16,7 +16,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ornurse.experiments.corpora import growth_exponent, machine, write_json_and_markdown
+from ornurse.experiments.corpora import (
+    config_record,
+    growth_exponent,
+    machine,
+    write_json_and_markdown,
+)
 
 
 @dataclass(frozen=True)
@@ -57,7 +62,7 @@ def run_eval_scaling(config: EvalScalingConfig = EvalScalingConfig()) -> dict:
         })
     exponent = growth_exponent([r["train_events_per_fold"] for r in rows],
                                [r["seconds_per_fold"] for r in rows])
-    return {"config": {k: list(v) if isinstance(v, tuple) else v for k, v in vars(config).items()},
+    return {"config": config_record(config),
             "rows": rows, "growth_exponent": exponent, "machine": machine()}
 
 

@@ -20,7 +20,13 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ornurse.experiments.corpora import fingerprint, machine, subset, write_json_and_markdown
+from ornurse.experiments.corpora import (
+    config_record,
+    fingerprint,
+    machine,
+    subset,
+    write_json_and_markdown,
+)
 
 SHOWN_TAUS = ("0.1", "0.5", "1.0")
 
@@ -68,7 +74,7 @@ def run_learning_curve(config: LearningCurveConfig = LearningCurveConfig()) -> d
                      "held_out_events": len(part.events),
                      "seconds": round(time.perf_counter() - start, 1),
                      "methods": results["methods"]})
-    return {"config": {k: list(v) if isinstance(v, tuple) else v for k, v in vars(config).items()},
+    return {"config": config_record(config),
             "held_out": list(reference[0]), "rows": rows, "machine": machine()}
 
 

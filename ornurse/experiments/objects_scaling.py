@@ -20,7 +20,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ornurse.experiments.corpora import growth_exponent, machine, write_json_and_markdown
+from ornurse.experiments.corpora import (
+    config_record,
+    growth_exponent,
+    machine,
+    write_json_and_markdown,
+)
 
 
 @dataclass(frozen=True)
@@ -84,7 +89,7 @@ def run_objects_scaling(config: ObjectsScalingConfig = ObjectsScalingConfig()) -
     requests = [r["requests"] for r in rows]
     exponents = {m: growth_exponent(requests, [r["methods"][m]["cpu_s"] for r in rows])
                  for m in config.methods}
-    return {"config": {k: list(v) if isinstance(v, tuple) else v for k, v in vars(config).items()},
+    return {"config": config_record(config),
             "rows": rows, "growth_exponent": exponents, "machine": machine()}
 
 
