@@ -284,12 +284,25 @@ def _check_events(events: list[Event], instruments, lengths: dict | None,
 
 
 # --------------------------------------------------------------------------- loading
+def _read_text(fname: Path) -> str:
+    """The file as text with ``\\n`` line ends: UTF-8, with or without a byte-order mark (as
+    spreadsheets save "CSV UTF-8"); anything else is an error naming the line."""
+    raw = fname.read_bytes()
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = raw[:exc.start].count(b"\n") + 1
+        raise CorpusError(f"{fname}: line {line}: not UTF-8 text (byte {raw[exc.start]:#04x} "
+                          f"at offset {exc.start}); save the file as UTF-8") from None
+    return text.replace("\r\n", "\n").replace("\r", "\n")
+
+
 def _read_meta(path: Path) -> tuple[float, list[str], list[str]]:
     fname = path / META_FILE
     if not fname.is_file():
         raise CorpusError(f"{fname}: missing file (a corpus directory needs {META_FILE})")
     try:
-        meta = json.loads(fname.read_text(encoding="utf-8"))
+        meta = json.loads(_read_text(fname))
     except json.JSONDecodeError as exc:
         raise CorpusError(f"{fname}: line {exc.lineno}: invalid JSON: {exc.msg}") from None
     if not isinstance(meta, dict):
@@ -313,8 +326,7 @@ def _read_events(path: Path, instruments: list[str]) -> tuple[list[Event], list[
     fname = path / EVENTS_FILE
     if not fname.is_file():
         raise CorpusError(f"{fname}: missing file (a corpus directory needs {EVENTS_FILE})")
-    with open(fname, newline="", encoding="utf-8") as fh:
-        rows = list(csv.reader(fh))
+    rows = list(csv.reader(io.StringIO(_read_text(fname))))
     if not rows:
         raise CorpusError(f"{fname}: line 1: empty file, expected header {','.join(EVENT_COLUMNS)}")
     header = [h.strip() for h in rows[0]]
@@ -373,8 +385,10 @@ def _diagnose_numbers(fname: Path, lines: list[str], names: list[str]) -> None:
 
 def _read_signals(path: Path, channels: list[str]) -> dict[tuple[str, int], Recording]:
     fname = path / SIGNALS_FILE
-    text = fname.read_text(encoding="utf-8")
-    lines = text.splitlines()
+    text = _read_text(fname)
+    lines = text.split("\n")
+    if lines and lines[-1] == "":
+        lines.pop()
     if not lines:
         raise CorpusError(f"{fname}: line 1: empty file, expected a header")
     header = [h.strip() for h in lines[0].split(",")]
@@ -401,11 +415,15 @@ def _read_signals(path: Path, channels: list[str]) -> dict[tuple[str, int], Reco
         if not s or '"' in s:
             _check_subject_id(s, f"{fname}: line {i + 2}")
             raise CorpusError(f"{fname}: line {i + 2}: field 'subject': quoting is not supported")
-    numeric = _fill_empty_fields("\n".join(body))
+    joined = "\n".join(body)
+    numeric = _fill_empty_fields(joined)
     try:
         values = np.loadtxt(io.StringIO(numeric), delimiter=",", usecols=range(1, len(names)),
                             dtype=np.float64, ndmin=2, comments=None)
     except ValueError:
+        _diagnose_numbers(fname, body, names)
+    # loadtxt fails on a row with too few fields but skips the surplus of one with too many
+    if joined.count(",") != len(body) * (len(names) - 1):
         _diagnose_numbers(fname, body, names)
     keys = values[:, :2]
     for j, name in enumerate(("trial", "frame")):

@@ -57,8 +57,10 @@ def fit_length(levels: np.ndarray, max_frames: int) -> np.ndarray:
     n = levels.shape[0]
     if n <= max_frames:
         return levels
+    # one message for every length, so Python's warning filter shows it once, not per event
     warnings.warn(
-        f"event of {n} frames is longer than the {max_frames} frames that fit; resampled to {max_frames}",
+        f"events longer than the {max_frames} frames that fit into the simulation window are "
+        f"resampled to {max_frames} frames (nearest-frame decimation)",
         EventTooLongWarning,
         stacklevel=3,
     )

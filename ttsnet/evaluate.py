@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from dataclasses import asdict, dataclass, field, replace
 from typing import Callable, Protocol, Sequence
 
@@ -44,7 +45,7 @@ from ttsnet.filters import LEAD_FRAMES
 from ttsnet.heads import FUSIONS, HEADS, tau_heads_problem
 from ttsnet.snn import STDP_RULES
 from ttsnet.model import PAPER_PARAMS, TTSNetClassifier
-from ttsnet.preprocess import make_preprocessor
+from ttsnet.preprocess import EmptyChannelWarning, make_preprocessor
 from ttsnet.errors import ConfigError, InputError
 
 DEFAULT_TAUS = tuple(round(0.1 * k, 1) for k in range(1, 11))  # section VI.C: 10 % ... 100 %
@@ -152,6 +153,10 @@ class EvalConfig:
             raise ConfigError("taus: at least one tau is needed")
         for tau in self.taus:
             prefix_length(1, tau)
+        keys = [tau_key(t) for t in self.taus]
+        if len(set(keys)) != len(keys):
+            raise ConfigError(f"taus: each tau once, got {list(self.taus)} (results are keyed "
+                              f"by tau to 6 decimals)")
         if not (isinstance(self.i_stim, (int, float)) and math.isfinite(self.i_stim)
                 and self.i_stim > 0):
             raise ConfigError(f"i_stim must be a finite current > 0, got {self.i_stim!r}")
@@ -288,6 +293,11 @@ def register_method(name: str, factory: Callable[[FoldContext], Method]) -> None
     METHODS[name] = factory
 
 
+def tau_key(tau: float) -> str:
+    """The key of ``tau`` in ``results.json``: its value to 6 decimals ("0.1", "0.05", "1.0")."""
+    return str(round(float(tau), 6))
+
+
 def auc(taus: Sequence[float], f1: Sequence[float]) -> float:
     """Area under the F1(tau) curve by the trapezoid rule, divided by the tau range (eq. (11)),
     so a method with F1 = 1 everywhere scores 1. With a single tau it is that F1."""
@@ -303,7 +313,16 @@ def fold_data(corpus: Corpus, held_out: str, lead_in: int = 0) -> FoldData:
     """Preprocess with training-subject statistics and cut the events of one fold; with
     ``lead_in`` > 0 also each event with that many frames of the stream before it."""
     keys = sorted(corpus.recordings)
-    pipeline = make_preprocessor().fit([corpus.recordings[k].signals for k in keys if k[0] != held_out])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", EmptyChannelWarning)  # said below, with names
+        pipeline = make_preprocessor().fit([corpus.recordings[k].signals for k in keys
+                                            if k[0] != held_out])
+    empty = np.flatnonzero(pipeline.named_steps["fill"].empty_)
+    if empty.size:
+        warnings.warn(f"fold holding out {held_out!r}: channels "
+                      f"{[corpus.channels[j] for j in empty]} have no valid frame in any training "
+                      f"subject's signals; that fold ignores them", EmptyChannelWarning,
+                      stacklevel=2)
     recordings = {k: pipeline.transform(corpus.recordings[k].signals) for k in keys}
     train, test = ([], [], [], []), ([], [], [])
     for event in corpus.events:
@@ -342,7 +361,7 @@ def run_fold(corpus: Corpus, held_out: str, config: EvalConfig) -> dict[str, dic
         events = data.test_context if getattr(method, "wants_context", False) else data.test_events
         row = {"f1": {}, "roc_auc": {}, "give_rate": {}}
         for tau in config.taus:
-            key = f"{tau:.1f}"
+            key = tau_key(tau)
             predicted = np.asarray(method.predict_at(events, tau))
             row["f1"][key] = float(f1_score(data.test_labels, predicted, pos_label=1, zero_division=0))
             row["give_rate"][key] = float(np.mean(predicted == 1))
@@ -356,12 +375,22 @@ def run_fold(corpus: Corpus, held_out: str, config: EvalConfig) -> dict[str, dic
     return scores
 
 
+def labelled_subjects(corpus: Corpus) -> list[str]:
+    """The subjects with at least one event: the folds. A subject with signals alone is never
+    held out; its signals still count in the preprocessing statistics of every fold."""
+    return sorted({e.subject for e in corpus.events})
+
+
 def check_corpus_for_evaluation(corpus: Corpus) -> None:
     """Raise ValueError unless the corpus can be evaluated leave-one-subject-out."""
     if not corpus.recordings:
         raise InputError("corpus has no signals (signals.csv): turn-taking evaluation needs them")
-    if len(corpus.subjects) < 2:
-        raise InputError(f"leave-one-subject-out needs at least two subjects, corpus has {corpus.subjects}")
+    held_out = labelled_subjects(corpus)
+    if len(held_out) < 2:
+        silent = sorted(set(corpus.subjects) - set(held_out))
+        raise InputError(f"leave-one-subject-out needs at least two subjects with events, corpus "
+                         f"has {held_out}" + (f" (and {silent} with signals but no events)"
+                                              if silent else ""))
     labels = {e.label for e in corpus.events}
     if labels != {"give", "keep"}:
         raise InputError(f"corpus events must include both give and keep, found {sorted(labels)}")
@@ -374,7 +403,8 @@ def evaluate(corpus: Corpus, config: EvalConfig = EvalConfig(), n_jobs: int = 1,
 
     check_corpus_for_evaluation(corpus)
     start = time.perf_counter()
-    subjects = corpus.subjects[: config.max_folds] if config.max_folds else corpus.subjects
+    labelled = labelled_subjects(corpus)
+    subjects = labelled[: config.max_folds] if config.max_folds else labelled
     fold_scores = run_folds(run_fold, corpus, subjects, config, n_jobs=n_jobs, backend=backend,
                             scheduler=scheduler, progress=progress)
     methods = {}
@@ -385,7 +415,8 @@ def evaluate(corpus: Corpus, config: EvalConfig = EvalConfig(), n_jobs: int = 1,
     return {
         "corpus": {"subjects": len(corpus.subjects), "recordings": len(corpus.recordings),
                    "channels": len(corpus.channels), "events": len(corpus.events),
-                   "give": n_give, "keep": len(corpus.events) - n_give},
+                   "give": n_give, "keep": len(corpus.events) - n_give,
+                   "subjects_without_events": sorted(set(corpus.subjects) - set(labelled))},
         "config": {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(config).items()},
         "methods": methods,
         "runtime_s": round(time.perf_counter() - start, 3),
@@ -396,7 +427,7 @@ def summarise(folds: list[dict], taus: Sequence[float]) -> dict:
     """Mean over folds per tau, its AUC, and median with MAD (the per-fold spread); the mean
     ``roc_auc`` (over the folds that have one; None if none has) and ``give_rate`` when the
     folds carry them, and how many folds predicted a single class at some tau."""
-    keys = [f"{tau:.1f}" for tau in taus]
+    keys = [tau_key(tau) for tau in taus]
     table = np.array([[fold["f1"][k] for k in keys] for fold in folds])
     mean = table.mean(axis=0)
     median = np.median(table, axis=0)

@@ -23,6 +23,7 @@ transforms and the streaming step call the same kernels, so both give identical 
 
 from __future__ import annotations
 
+import warnings
 from numbers import Real
 
 import numpy as np
@@ -161,10 +162,19 @@ def _result(items: list[np.ndarray], single: bool):
     return items[0] if single else items
 
 
+class EmptyChannelWarning(UserWarning):
+    """A channel had no valid training frame (recorded by none of the training subjects)."""
+
+
 class DropoutFiller(TransformerMixin, BaseEstimator):
     """Fill NaN dropouts causally by the last valid value; before it, the training mean.
 
-    Attributes after fit: ``fill_value_`` (M,) per-channel mean of the valid training frames.
+    A channel without any valid training frame has no mean to start from: its fill value is 0,
+    with an :class:`EmptyChannelWarning`. Nothing could be learnt from it, and the z-score maps
+    it to 0 as a channel constant in training (:class:`ZNormalizer`).
+
+    Attributes after fit: ``fill_value_`` (M,) per-channel mean of the valid training frames,
+    ``empty_`` (M,) bool, the channels without one.
     """
 
     def __sklearn_tags__(self):
@@ -175,12 +185,13 @@ class DropoutFiller(TransformerMixin, BaseEstimator):
     def fit(self, X, y=None):
         items, _ = check_frames(self, X, reset=True, allow_nan=True)
         allx = np.concatenate(items)
-        valid = ~np.isnan(allx)
-        empty = np.flatnonzero(valid.sum(axis=0) == 0)
-        if empty.size:
-            raise InputError(f"DropoutFiller.fit: channel {int(empty[0])} has no valid training "
-                             "frame")
-        self.fill_value_ = np.nanmean(allx, axis=0)
+        self.empty_ = np.isnan(allx).all(axis=0)
+        if self.empty_.any():
+            warnings.warn(f"DropoutFiller.fit: channels {np.flatnonzero(self.empty_).tolist()} "
+                          f"have no valid training frame; their fill value is 0",
+                          EmptyChannelWarning, stacklevel=2)
+        self.fill_value_ = np.zeros(allx.shape[1])
+        self.fill_value_[~self.empty_] = np.nanmean(allx[:, ~self.empty_], axis=0)
         return self
 
     def transform(self, X):
@@ -215,10 +226,14 @@ class ZNormalizer(TransformerMixin, BaseEstimator):
     ``"recording"`` (each recording's own mean/std, offline: sees the whole recording) or
     ``"causal"`` (running per-recording mean/variance up to frame t, pooled with the training
     statistics weighted as ``prior_frames`` frames; 20 frames = 1 s at 20 Hz).
-    A channel whose variance is below ``min_std**2`` is scaled by ``min_std`` instead, so a
-    constant channel maps to 0 rather than dividing by zero.
+    A channel whose variance is below ``min_std**2`` is scaled by ``min_std`` instead of
+    dividing by zero. A channel constant within every training recording (up to round-off:
+    the EWMA turns a constant 1.5 into 1.5000000000000002) carries nothing a model could learn;
+    it maps to exactly 0 in every mode, whatever its value, rather than to round-off noise
+    blown up by ``1 / min_std``.
 
-    Attributes after fit: ``mean_`` (M,), ``var_`` (M,), ``scale_`` (M,) = sqrt(max(var_, min_std^2)).
+    Attributes after fit: ``mean_`` (M,), ``var_`` (M,), ``scale_`` (M,) = sqrt(max(var_, min_std^2)),
+    ``constant_`` (M,) bool.
     """
 
     _parameter_constraints: dict = {
@@ -256,6 +271,9 @@ class ZNormalizer(TransformerMixin, BaseEstimator):
             dof += np.maximum(n_valid - 1, 0)
         self.var_ = np.where(dof > 0, ss / np.maximum(dof, 1), np.nanvar(allx, axis=0))
         self.scale_ = np.sqrt(np.maximum(self.var_, self.min_std ** 2))
+        # round-off of a few operations on the largest magnitude: below it nothing varies
+        round_off = 64.0 * np.finfo(np.float64).eps * np.nanmax(np.abs(allx), axis=0)
+        self.constant_ = np.sqrt(self.var_) <= round_off
         return self
 
     def transform(self, X):
@@ -273,6 +291,8 @@ class ZNormalizer(TransformerMixin, BaseEstimator):
         else:
             out = [running_zscore(a, self.mean_, self.var_, self.prior_frames, self.min_std ** 2)
                    for a in items]
+        for z in out:
+            z[:, self.constant_] = np.where(np.isnan(z[:, self.constant_]), np.nan, 0.0)
         return _result(out, single)
 
 
@@ -327,5 +347,8 @@ class CausalPreprocessor:
         x = _fill_kernel(x[None, :], self._last)
         x = _ewma_kernel(x, float(self.smoother.alpha), self._ewma, self._started)
         if self.normalizer.mode == "global":
-            return (x[0] - self.normalizer.mean_) / self.normalizer.scale_
-        return _running_z_kernel(x, self._prior, self._count, self._mean, self._m2, self._floor)[0]
+            z = (x[0] - self.normalizer.mean_) / self.normalizer.scale_
+        else:
+            z = _running_z_kernel(x, self._prior, self._count, self._mean, self._m2, self._floor)[0]
+        z[self.normalizer.constant_] = 0.0
+        return z

@@ -38,8 +38,15 @@ def check_frames(estimator, X, *, reset: bool, allow_nan: bool) -> tuple[list[np
     name = type(estimator).__name__
     # a list of rows (numbers) is one 2-D array-like; a list of 2-D arrays is many recordings
     if not isinstance(X, (list, tuple)) or (X and np.ndim(X[0]) != 2):
-        a = validate_data(estimator, X, reset=reset, dtype=np.float64,
-                          ensure_all_finite="allow-nan")
+        try:
+            a = validate_data(estimator, X, reset=reset, dtype=np.float64,
+                              ensure_all_finite="allow-nan")
+        except ValueError as err:
+            if isinstance(X, (list, tuple)) and X and np.ndim(X[0]) == 1:
+                raise InputError(f"{name}: {err} (a list of 1-D arrays reads as one (frames x "
+                                 f"channels) array; pass each event or recording as an (L, M) "
+                                 f"array, x[:, None] for one channel)") from None
+            raise
         _check_nan(a, allow_nan, f"{name}: input")
         return [np.ascontiguousarray(a)], True
     if not X:

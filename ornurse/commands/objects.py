@@ -34,8 +34,9 @@ def run(args) -> int:
     from ttsnet.next_instrument import METHODS, evaluate_next_instrument
 
     corpus = load_corpus(args.corpus, signals=False)
-    results = evaluate_next_instrument(corpus, methods=args.methods or METHODS, seed=args.seed,
-                                       n_jobs=args.jobs, oversample=args.paper)
+    methods = METHODS if args.methods is None else args.methods  # "" names none: an error
+    results = evaluate_next_instrument(corpus, methods=methods, seed=args.seed, n_jobs=args.jobs,
+                                       oversample=args.paper)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(results, indent=2))
     print(f"protocol: {results['protocol']}")

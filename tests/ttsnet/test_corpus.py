@@ -139,22 +139,35 @@ def test_any_events_only_corpus_round_trips_its_request_sequences(tmp_path_facto
     assert back.instrument_sequences() == corpus.instrument_sequences()
 
 
-def test_events_only_check_names_overlaps_unknown_instruments_and_silent_subjects(tmp_path,
-                                                                                 capsys):
+def test_events_only_check_names_overlaps_unknown_instruments_silent_subjects_and_folds(
+        tmp_path, capsys):
     from ornurse.cli import main
 
     cases = [(["A,1,0,5,give,knife", "A,1,3,8,give,clamp", "B,1,0,5,give,knife"],
               "overlaps [0, 5)"),
              (["A,1,0,5,give,knife", "B,1,0,5,give,scalpel"], "unknown instrument 'scalpel'"),
              (["A,1,0,5,give,knife", "A,1,5,9,give,clamp", "B,1,0,5,keep,"],
-              "subject 'B' has no instrument requests")]
+              "subject 'B' has no instrument requests"),
+             (["A,1,0,5,give,knife", "A,1,5,9,give,clamp", "B,1,0,5,give,clamp"],
+              "without subject 'A' every request is for 'clamp'")]
     for k, (rows, message) in enumerate(cases):
         d = write_events_only(tmp_path / str(k), rows)
         assert main(["corpus", "check", str(d), "--events-only"]) == 2
         assert message in capsys.readouterr().err
-    good = write_events_only(tmp_path / "good", ["A,1,0,5,give,knife", "B,1,0,5,give,clamp"])
+    good = write_events_only(tmp_path / "good", ["A,1,0,5,give,knife", "A,1,5,9,give,clamp",
+                                                  "B,1,0,5,give,clamp", "B,1,5,9,give,knife"])
     assert main(["corpus", "check", str(good), "--events-only"]) == 0
     assert "(no signals.csv)" in capsys.readouterr().out
+
+
+def test_the_check_counts_give_events_that_name_no_instrument(tmp_path, capsys):
+    from ornurse.cli import main
+
+    d = write_events_only(tmp_path, ["A,1,0,5,give,knife", "A,1,5,9,give,", "A,1,9,12,give,clamp",
+                                     "B,1,0,5,give,clamp", "B,1,5,9,give,knife"])
+    assert main(["corpus", "check", str(d), "--events-only"]) == 0
+    assert "requests: knife 2, clamp 2; 1 give events name no instrument" in \
+        capsys.readouterr().out
 
 
 def test_signals_false_skips_signals_even_if_present(tmp_path):
@@ -248,6 +261,35 @@ def test_row_with_too_few_fields(tmp_path):
     ls[5] = ls[5].rsplit(",", 1)[0]
     put(d / "signals.csv", ls)
     assert "expected 6 fields" in assert_error(d, "signals.csv", 6)
+
+
+@pytest.mark.parametrize("line", [2, 6])
+def test_a_row_with_too_many_fields_is_an_error_not_a_dropped_column(tmp_path, line):
+    d = write(tmp_path)
+    ls = lines_of(d / "signals.csv")
+    ls[line - 1] += ",99"
+    put(d / "signals.csv", ls)
+    assert "expected 6 fields" in assert_error(d, "signals.csv", line) and "got 7" in \
+        assert_error(d, "signals.csv", line)
+
+
+@pytest.mark.parametrize("name, line", [("meta.json", 1), ("events.csv", 3), ("signals.csv", 4)])
+def test_a_file_that_is_not_utf8_names_the_file_and_line(tmp_path, name, line):
+    d = write(tmp_path)
+    raw = (d / name).read_bytes().split(b"\n")
+    raw[line - 1] = raw[line - 1].replace(b"P", b"\xe9P", 1).replace(b"{", b'{"\xe9": 1, ', 1)
+    (d / name).write_bytes(b"\n".join(raw))
+    assert "not UTF-8" in assert_error(d, name, line)
+
+
+def test_a_byte_order_mark_as_spreadsheets_write_it_is_read_as_utf8(tmp_path):
+    d = write(tmp_path)
+    for name in ("meta.json", "events.csv", "signals.csv"):
+        (d / name).write_bytes(b"\xef\xbb\xbf" + (d / name).read_bytes())
+    loaded, original = load_corpus(d), small_corpus()
+    assert loaded.events == original.events and loaded.channels == original.channels
+    assert all(np.array_equal(loaded.recordings[k].signals, r.signals, equal_nan=True)
+               for k, r in original.recordings.items())
 
 
 def test_frame_gap_names_line_and_field(tmp_path):

@@ -68,10 +68,19 @@ def test_frame_t_stimulates_its_level_neurons_at_ms_5t_to_5t_plus_4():
 def test_event_longer_than_window_is_resampled_with_a_warning():
     groups = np.arange(200, dtype=np.int32).reshape(40, 5)
     levels = np.arange(60) % 40
-    with pytest.warns(EventTooLongWarning, match="60 frames"):
+    with pytest.warns(EventTooLongWarning, match="longer than the 50 frames that fit"):
         stim = encode(levels, groups, t_ms=250)
     assert stim.shape == (250, 2) and stim[:, 0].max() == 249
     assert stim[0, 1] == groups[levels[0], 0] and stim[-1, 1] == groups[levels[-1], 4]
+
+
+def test_events_of_many_lengths_too_long_warn_once_under_the_default_filter():
+    groups = np.arange(200, dtype=np.int32).reshape(40, 5)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("default")
+        for n in range(51, 71):
+            encode(np.arange(n) % 40, groups, t_ms=250)
+    assert [w.category for w in caught] == [EventTooLongWarning]
 
 
 def test_encode_rejects_levels_outside_range():

@@ -11,9 +11,17 @@ from hypothesis import strategies as st
 from or_env.surgeon import SurgeonConfig, SyntheticSurgeon
 from ornurse.cli import main
 from ornurse.commands.eval import tau_heads as tau_heads_option
-from ttsnet.corpus import Corpus, save_corpus
+from ttsnet.corpus import Corpus, Recording, save_corpus
 from ttsnet.errors import ConfigError
-from ttsnet.evaluate import DEFAULT_TAUS, EvalConfig, auc, evaluate, summarise, with_history
+from ttsnet.evaluate import (
+    DEFAULT_TAUS,
+    EvalConfig,
+    auc,
+    evaluate,
+    summarise,
+    tau_key,
+    with_history,
+)
 from ttsnet.heads import HEADS
 from ttsnet.model import TTSNetClassifier
 
@@ -54,6 +62,30 @@ def test_results_follow_the_documented_schema(small_corpus):
             assert all(list(fold[key]) == ["0.1", "0.5", "1.0"] for fold in method["folds"])
         assert 0 <= method["single_class_folds"] <= 2
     assert results["corpus"]["give"] + results["corpus"]["keep"] == results["corpus"]["events"]
+
+
+def test_taus_off_the_tenths_keep_a_column_each(small_corpus):
+    taus = (0.05, 0.1, 0.15, 0.33, 1.0)
+    results = evaluate(small_corpus, EvalConfig(methods=("hmm",), taus=taus, max_folds=1))
+    keys = ["0.05", "0.1", "0.15", "0.33", "1.0"]
+    hmm = results["methods"]["hmm"]
+    assert [tau_key(t) for t in taus] == keys
+    assert list(hmm["f1"]) == keys and list(hmm["folds"][0]["roc_auc"]) == keys
+    assert hmm["auc"] == pytest.approx(auc(taus, [hmm["f1"][k] for k in keys]))
+
+
+def test_a_subject_with_signals_but_no_events_is_never_held_out_and_is_reported(small_corpus):
+    silent = Recording("ZZ", 1, small_corpus.recordings[next(iter(small_corpus.recordings))].signals)
+    corpus = Corpus(small_corpus.rate_hz, small_corpus.channels, small_corpus.instruments,
+                    small_corpus.events, {**small_corpus.recordings, ("ZZ", 1): silent})
+    results = evaluate(corpus, EvalConfig(methods=("hmm",), taus=(0.5, 1.0)))
+    assert [f["subject"] for f in results["methods"]["hmm"]["folds"]] == small_corpus.subjects
+    assert results["corpus"]["subjects_without_events"] == ["ZZ"]
+    two_silent = Corpus(corpus.rate_hz, corpus.channels, corpus.instruments,
+                        [e for e in corpus.events if e.subject == corpus.subjects[0]],
+                        corpus.recordings)
+    with pytest.raises(ValueError, match="two subjects with events.*with signals but no events"):
+        evaluate(two_silent, EvalConfig(methods=("hmm",)))
 
 
 def test_the_mean_roc_auc_skips_folds_without_a_score():
@@ -156,6 +188,8 @@ def test_fewer_than_two_subjects_is_a_clear_error(small_corpus):
     (dict(methods=("nope",)), "unknown"),
     (dict(taus=(0.0,)), "tau must lie in"),
     (dict(taus=()), "at least one tau"),
+    (dict(taus=(0.5, 0.5)), "each tau once"),
+    (dict(taus=(0.1, 0.1000000001)), "each tau once"),
 ])
 def test_bad_configuration_is_rejected(bad, message):
     with pytest.raises(ValueError, match=message):

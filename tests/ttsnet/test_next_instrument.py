@@ -312,9 +312,19 @@ def test_an_unknown_method_is_a_value_error():
         evaluate_next_instrument(procedure_corpus(), methods=["lstm"])
 
 
+def test_an_empty_method_list_is_an_error_not_every_method(tmp_path, capsys):
+    with pytest.raises(ValueError, match="no method; expected some of hmm"):
+        evaluate_next_instrument(procedure_corpus(), methods=[])
+    corpus_dir = tmp_path / "corpus"
+    write_corpus_files(corpus_dir, {(f"P{s}", 0): PROCEDURE for s in range(2)})
+    assert main(["objects", str(corpus_dir), "--methods", "", "--out",
+                 str(tmp_path / "o.json")]) == 2
+    assert "no method" in capsys.readouterr().err
+
+
 def test_a_fold_whose_training_subjects_request_one_instrument_is_a_value_error():
     corpus = make_corpus({("A", 0): ["scalpel", "needle"], ("B", 0): ["scalpel", "scalpel"]})
-    with pytest.raises(ValueError, match="without subject 'A' every request is for one"):
+    with pytest.raises(ValueError, match="without subject 'A' every request is for 'scalpel'"):
         evaluate_next_instrument(corpus)
 
 
@@ -333,6 +343,20 @@ def test_two_subjects_train_each_fold_on_one_subject_with_defined_fallbacks():
     for method in ("hmm", "rbf_svm"):
         assert [f["subject"] for f in result["methods"][method]["folds"]] == ["S0", "S1"]
         assert result["methods"][method]["median"] == 1.0
+
+
+@pytest.mark.parametrize("method", ["linear_svm", "rbf_svm"])
+def test_an_svm_whose_training_fold_has_a_one_request_class_is_platt_scaled_on_its_own_rows(
+        method):
+    # holding out A leaves B's 4 x scissors + 1 x scalpel: too few for any calibration folds
+    corpus = make_corpus({("A", 0): ["scalpel", "forceps"] * 3,
+                          ("B", 0): ["scissors", "scissors", "scalpel", "scissors", "scissors"]})
+    result = evaluate_next_instrument(corpus, methods=[method], oversample=False,
+                                      return_proba=True)
+    proba = result["methods"][method]["proba"]
+    assert proba.shape == (11, len(TOOLS))
+    np.testing.assert_allclose(proba.sum(axis=1), 1.0)
+    assert [f["subject"] for f in result["methods"][method]["folds"]] == ["A", "B"]
 
 
 def test_results_do_not_depend_on_the_number_of_jobs():

@@ -119,6 +119,42 @@ def test_constant_channel_maps_to_zero_not_division_by_zero():
     assert np.array_equal(out, np.zeros((10, 2)))
 
 
+@settings(max_examples=25, deadline=None)
+@given(value=st.floats(-1e6, 1e6, allow_nan=False), mode=st.sampled_from(["global", "recording",
+                                                                           "causal"]))
+def test_a_constant_channel_maps_to_exactly_zero_whatever_its_value(value, mode):
+    # the EWMA turns most constants into a constant plus round-off (1.5 -> 1.5000000000000002)
+    recordings = [np.column_stack([x[:, 0], np.full(len(x), value)]) for x in
+                  _recordings(0, m=1)]
+    pipe = make_preprocessor(mode=mode).fit(recordings)
+    assert pipe.named_steps["znorm"].constant_.tolist() == [False, True]
+    out = pipe.transform(recordings)
+    assert all(np.array_equal(z[:, 1], np.zeros(len(z))) for z in out)
+    if mode != "recording":
+        stream = CausalPreprocessor(pipe)
+        assert all(stream.step(frame)[1] == 0.0 for frame in recordings[0])
+
+
+def test_a_varying_channel_of_small_units_is_not_taken_for_a_constant():
+    rng = np.random.default_rng(0)
+    volts = [1e-5 * rng.normal(size=(40, 1)) + 0.5 for _ in range(3)]  # 10 uV on a 0.5 V offset
+    z = make_preprocessor().fit(volts)
+    assert z.named_steps["znorm"].constant_.tolist() == [False]
+    assert np.std(z.transform(volts)[0]) > 0.1
+
+
+def test_a_channel_no_training_frame_has_gets_fill_value_zero_with_a_warning_and_maps_to_zero():
+    train = _recordings(0, m=2)
+    for x in train:
+        x[:, 1] = np.nan
+    with pytest.warns(UserWarning, match=r"channels \[1\] have no valid training frame"):
+        pipe = make_preprocessor().fit(train)
+    assert pipe.named_steps["fill"].fill_value_[1] == 0.0
+    test = _recordings(5, m=2)[0]  # the held-out subject did record it
+    out = pipe.transform([test])[0]
+    assert np.array_equal(out[:, 1], np.zeros(len(test))) and np.isfinite(out).all()
+
+
 def test_pipeline_get_params_and_clone_work_like_sklearn():
     pipe = make_preprocessor(alpha=0.3, mode="causal")
     assert isinstance(pipe, Pipeline)
@@ -142,6 +178,12 @@ def test_transform_rejects_wrong_channel_count_clearly():
     f = DropoutFiller().fit([np.zeros((3, 2))])
     with pytest.raises(ValueError, match="3 channels, fitted with 2"):
         f.transform([np.zeros((4, 3))])
+
+
+def test_a_list_of_1d_events_is_an_error_that_says_how_to_pass_one_channel():
+    f = DropoutFiller().fit([np.zeros((3, 1))])
+    with pytest.raises(ValueError, match=r"list of 1-D arrays.*x\[:, None\] for one channel"):
+        f.transform([np.zeros(10)])
 
 
 def test_unknown_znorm_mode_is_a_value_error():

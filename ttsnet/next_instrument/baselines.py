@@ -83,8 +83,9 @@ def fit_baseline(name: str, X: np.ndarray, y: np.ndarray, groups: np.ndarray, n_
         calibrated = CalibratedClassifierCV(clone(search.best_estimator_), method="sigmoid",
                                             ensemble=False, cv=StratifiedKFold(folds))
     else:
+        own = np.arange(rows.size)  # one "fold" whose test rows are the training rows
         calibrated = CalibratedClassifierCV(FrozenEstimator(search.best_estimator_),
-                                            method="sigmoid")
+                                            method="sigmoid", cv=[(own, own)])
     return calibrated.fit(X[rows], y[rows])
 
 

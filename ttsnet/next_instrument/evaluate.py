@@ -33,8 +33,9 @@ METHODS = TABLE3_METHODS + ("counts", "robot")
 
 
 def check_requests(corpus: Corpus) -> None:
-    """Raise a clear error unless every subject of ``corpus`` has an instrument request and at
-    least two subjects and two distinct instruments are requested."""
+    """Raise a clear error unless every subject of ``corpus`` has an instrument request, at
+    least two subjects and two distinct instruments are requested, and so are two without any
+    one subject (each fold's training subjects)."""
     sequences = corpus.instrument_sequences()
     requested = {e.instrument for e in corpus.events if e.label == "give" and e.instrument}
     if not requested:
@@ -52,6 +53,11 @@ def check_requests(corpus: Corpus) -> None:
     if empty:
         raise InputError(f"subject {empty[0]!r} has no instrument requests (no give event names "
                          f"an instrument); drop the subject or annotate its requests")
+    for subject in subjects:
+        others = {name for (s, _), names in sequences.items() if s != subject for name in names}
+        if len(others) < 2:
+            raise InputError(f"without subject {subject!r} every request is for {others.pop()!r}: "
+                             f"the fold holding {subject!r} out cannot train a classifier")
 
 
 def evaluate_next_instrument(corpus: Corpus, methods: Sequence[str] = TABLE3_METHODS,
@@ -78,7 +84,8 @@ def evaluate_next_instrument(corpus: Corpus, methods: Sequence[str] = TABLE3_MET
     methods = list(methods)
     unknown = [m for m in methods if m not in METHODS]
     if unknown or not methods:
-        raise InputError(f"unknown method(s) {unknown}; expected some of {', '.join(METHODS)}")
+        raise InputError(f"{'unknown method(s) ' + str(unknown) if unknown else 'no method'}; "
+                         f"expected some of {', '.join(METHODS)}")
     if len(set(methods)) != len(methods):
         raise InputError(f"methods listed twice: {methods}")
     if isinstance(n_jobs, bool) or not isinstance(n_jobs, (int, np.integer)) \
@@ -94,10 +101,6 @@ def evaluate_next_instrument(corpus: Corpus, methods: Sequence[str] = TABLE3_MET
     sequences = corpus.instrument_sequences()
     X, y, groups = trigram_dataset(sequences, corpus.instruments)
     subjects = sorted(set(groups))
-    for subject in subjects:
-        if np.unique(y[groups != subject]).size < 2:
-            raise InputError(f"without subject {subject!r} every request is for one "
-                             f"instrument: that fold cannot train a classifier")
     data = {"X": X, "y": y, "groups": groups,
             "trials": id_sequences(sequences, corpus.instruments),
             "n_instruments": len(corpus.instruments)}
