@@ -50,7 +50,8 @@ _FREE = (_PHASE["idle"], _PHASE["home"])
 class Policy(Protocol):
     name: str
 
-    def reset(self, instruments: Sequence[str], n_channels: int | None = None) -> None: ...
+    def reset(self, instruments: Sequence[str],
+              channels: Sequence[str] | int | None = None) -> None: ...
 
     def act(self, obs: dict, info: dict) -> int: ...
 
@@ -143,14 +144,24 @@ def drive(obs: dict, kind: int, n_kinds: int, present: bool) -> int:
     return action
 
 
-def _check_models(policy, instruments: Sequence[str], n_channels: int | None) -> None:
+def _check_models(policy, instruments: Sequence[str], channels: Sequence[str] | int | None
+                  ) -> None:
     what, turn = getattr(policy, "what", None), getattr(policy, "turn", None)
     if what is not None and list(what.instruments) != list(instruments):
         raise InputError(f"next-instrument model knows {list(what.instruments)}, the tray holds "
                          f"{list(instruments)}")
-    if turn is not None and n_channels is not None and n_channels != turn.n_channels:
+    if turn is None or channels is None:
+        return
+    names = None if isinstance(channels, (int, np.integer)) else [str(c) for c in channels]
+    count = len(names) if names is not None else int(channels)
+    if count != turn.n_channels:
         raise InputError(f"the turn-taking model reads {turn.n_channels} cue channels, the "
-                         f"environment gives {n_channels}: another channel layout")
+                         f"environment gives {count}: another channel layout")
+    known = getattr(turn, "channels", None)
+    if names is not None and known is not None and list(known) != names:
+        j = next(j for j, (a, b) in enumerate(zip(known, names)) if a != b)
+        raise InputError(f"the turn-taking model's cue channel {j} is {known[j]!r}, the "
+                         f"environment's is {names[j]!r}: another channel layout")
 
 
 class _History:
@@ -211,7 +222,8 @@ class ReactivePolicy:
         self.name = "reactive" if wait_above_tray else "reactive-home"
         self._asker = Asker(ask)
 
-    def reset(self, instruments: Sequence[str], n_channels: int | None = None) -> None:
+    def reset(self, instruments: Sequence[str],
+              channels: Sequence[str] | int | None = None) -> None:
         self.instruments = list(instruments)
         self._asker.reset()
         self.false_starts = 0
@@ -282,11 +294,12 @@ class ProactivePolicy:
         self._history = _History()
         self.p_give = 0.0
 
-    def reset(self, instruments: Sequence[str], n_channels: int | None = None) -> None:
+    def reset(self, instruments: Sequence[str],
+              channels: Sequence[str] | int | None = None) -> None:
         """Start an episode; a model that does not fit the tray or the cue layout is an error
         now rather than mid-episode."""
         self.instruments = list(instruments)
-        _check_models(self, instruments, n_channels)
+        _check_models(self, instruments, channels)
         if self._cues is not None:
             self._cues.reset()
         self._asker.reset()
@@ -436,9 +449,10 @@ class ProactiveV0Policy:
         self._history = _History()
         self.p_give = 0.0
 
-    def reset(self, instruments: Sequence[str], n_channels: int | None = None) -> None:
+    def reset(self, instruments: Sequence[str],
+              channels: Sequence[str] | int | None = None) -> None:
         self.instruments = list(instruments)
-        _check_models(self, instruments, n_channels)
+        _check_models(self, instruments, channels)
         self._cues.reset()
         self._asker.reset()
         self._history.reset()
@@ -504,7 +518,8 @@ class OraclePolicy:
             raise InputError(f"OraclePolicy: lead_s >= 0 and rate_hz > 0 are required, got {lead_s}, {rate_hz}")
         self.lead_frames = _frames(lead_s, rate_hz)
 
-    def reset(self, instruments: Sequence[str], n_channels: int | None = None) -> None:
+    def reset(self, instruments: Sequence[str],
+              channels: Sequence[str] | int | None = None) -> None:
         self.instruments = list(instruments)
         self.false_starts = 0
 

@@ -92,6 +92,12 @@ class MotionScale:
 CAUTIOUS_SCALE = MotionScale(velocity=0.5, acceleration=0.6, jerk=0.6)
 
 
+# The InputParameter fields plan() sets: all a pickled trajectory needs to be recomputed
+_PLAN_FIELDS = ("max_velocity", "max_acceleration", "max_jerk", "current_position",
+                "current_velocity", "current_acceleration", "target_position", "target_velocity",
+                "target_acceleration")
+
+
 class JointTrajectory:
     """The arm's current joint trajectory: plan, sample, re-plan (times in seconds, sim clock)."""
 
@@ -111,6 +117,7 @@ class JointTrajectory:
         self._duration = 0.0
         self._goal = np.zeros(n)
         self._moving = False
+        self._planned: tuple[dict, Synchronization] | None = None  # the last plan's input
         self.plans = 0  # number of ruckig calculations so far (for benchmarks)
 
     @property
@@ -152,12 +159,13 @@ class JointTrajectory:
         inp.target_position = goal.tolist()
         inp.target_velocity = [0.0] * goal.size
         inp.target_acceleration = [0.0] * goal.size
+        sync = Synchronization.Time
         try:
             result = self._otg.calculate(inp, self._traj)
         except RuckigError:
             # ruckig's time synchronisation can fail numerically on a tiny move from a moving
             # state; the joints then each take their own time-optimal profile (the move is short)
-            inp.synchronization = Synchronization.No
+            sync = inp.synchronization = Synchronization.No
             try:
                 result = self._otg.calculate(inp, self._traj)
             except RuckigError as err:
@@ -167,6 +175,7 @@ class JointTrajectory:
         if result not in (Result.Working, Result.Finished):
             raise InputError(f"ruckig could not plan from {np.round(q, 4).tolist()} to "
                              f"{np.round(goal, 4).tolist()} rad: {result}")
+        self._planned = ({k: list(getattr(inp, k)) for k in _PLAN_FIELDS}, sync)
         self.plans += 1
         self._goal = goal
         self._t0 = float(t)
@@ -194,6 +203,25 @@ class JointTrajectory:
             return self._goal, (0.0,) * self._goal.size
         pos, vel, _ = self._traj.at_time(max(0.0, float(t) - self._t0))
         return pos, vel
+
+    def __getstate__(self) -> dict:
+        # ruckig's objects do not pickle: keep the last plan's input and recompute it on load
+        state = self.__dict__.copy()
+        for name in ("_otg", "_input", "_traj"):
+            del state[name]
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        n = self.limits.n_joints
+        self._otg, self._input, self._traj = Ruckig(n), InputParameter(n), Trajectory(n)
+        if self._planned is not None:  # the same input gives ruckig the same trajectory
+            fields, sync = self._planned
+            for name, value in fields.items():
+                setattr(self._input, name, value)
+            self._input.synchronization = sync
+            self._otg.calculate(self._input, self._traj)
+            self._input.synchronization = Synchronization.Time
 
     def finished(self, t: float) -> bool:
         return not self._moving or t >= self._t0 + self._duration

@@ -92,6 +92,7 @@ class LazyTurn:
     def __init__(self, predictor):
         self.predictor = predictor
         self.n_channels = predictor.n_channels
+        self.channels = getattr(predictor, "channels", None)  # names, when the predictor knows them
         self.window = int(predictor.config.window)
         classes = predictor.model.classes_.tolist()
         give = [k for k, c in enumerate(classes) if c in (1, "give")]

@@ -63,10 +63,13 @@ the surgeon is waiting, and the frames until the next request starts.
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 import gymnasium as gym
@@ -89,6 +92,9 @@ from ttsnet.corpus import load_corpus
 from ttsnet.errors import ConfigError, CorpusError, InputError
 
 CAMERAS = ("overview", "nurse", "surgeon")
+# MjData fields that mujoco's pickling leaves out (4.1: the sleeping-island counters); without
+# them an unpickled env's next mj_step fails mujoco's own consistency check
+_UNPICKLED_DATA = ("nbody_awake", "ntree_awake", "nv_awake", "solver_nnz")
 
 
 @dataclass(frozen=True)
@@ -112,13 +118,25 @@ class EnvConfig:
     ik: IKConfig = field(default_factory=IKConfig)
 
     def __post_init__(self) -> None:
-        if not isinstance(self.window, int) or self.window < 1:
-            raise ConfigError(f"EnvConfig.window must be a positive integer, got {self.window!r}")
-        if not isinstance(self.trial_cache, int) or self.trial_cache < 1:
-            raise ConfigError(f"EnvConfig.trial_cache must be a positive integer, got {self.trial_cache!r}")
-        if self.wrong_delivery_penalty < 0 or self.capture_radius <= 0 or self.max_wait_s <= 0:
-            raise ConfigError("EnvConfig: wrong_delivery_penalty >= 0, capture_radius > 0 and "
-                             "max_wait_s > 0 are required")
+        for name in ("window", "trial_cache", "waiting_chunk"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ConfigError(f"EnvConfig.{name} must be a positive integer, got {value!r}")
+        for name, least, strict in (("wrong_delivery_penalty", 0.0, False),
+                                    ("capture_radius", 0.0, True), ("max_wait_s", 0.0, True)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                    or not math.isfinite(value) or value < least or (strict and value == least):
+                raise ConfigError(f"EnvConfig.{name} must be a finite number "
+                                  f"{'>' if strict else '>='} {least:g}, got {value!r}")
+        for name in ("handover_low", "handover_high"):
+            try:
+                box = np.asarray(getattr(self, name), dtype=float)
+            except (TypeError, ValueError):
+                box = None
+            if box is None or box.shape != (3,) or not np.all(np.isfinite(box)):
+                raise ConfigError(f"EnvConfig.{name} must be 3 finite coordinates (x, y, z in m), "
+                                  f"got {getattr(self, name)!r}")
         if any(lo >= hi for lo, hi in zip(self.handover_low, self.handover_high)):
             raise ConfigError("EnvConfig.handover_low must lie below handover_high on every axis")
 
@@ -159,6 +177,9 @@ class ScrubNurseEnv(gym.Env):
         self.config, self.render_mode = config, render_mode
         self.width, self.height, self.camera = width, height, camera
         self.model = load_room()
+        # the offscreen framebuffer fits the requested frame (as Gymnasium's MuJoCo envs do)
+        self.model.vis.global_.offwidth = max(self.model.vis.global_.offwidth, width)
+        self.model.vis.global_.offheight = max(self.model.vis.global_.offheight, height)
         self.data = mujoco.MjData(self.model)
         # Gymnasium's MuJoCo vocabulary: frame_skip physics steps make one step of dt seconds, one
         # cue frame; both follow from the model's timestep and the cue clock, never set apart.
@@ -185,20 +206,22 @@ class ScrubNurseEnv(gym.Env):
             spares=self.room.spares, items=self.room.items, shoulder=self.room.surgeon.shoulder)
         self._corpus = None if corpus is None else self._load_corpus(corpus)
         self._surgeon = SyntheticSurgeon(config.surgeon)
-        self._channels = list(self._corpus.channels) if self._corpus else list(CHANNEL_NAMES)
-        self.figure = SurgeonFigure(self.room, self._channels, config.figure)
+        # the cue channels of obs["cues"], in column order; fixed for the env's lifetime
+        self.channels: tuple[str, ...] = tuple(self._corpus.channels if self._corpus
+                                               else CHANNEL_NAMES)
+        self.figure = SurgeonFigure(self.room, list(self.channels), config.figure)
         self._box = (np.asarray(config.handover_low), np.asarray(config.handover_high))
         self._nominal = np.asarray(config.figure.nominal_hand, dtype=float)
 
-        k, w, m = len(self.instruments), config.window, len(self._channels)
+        k, w, m = len(self.instruments), config.window, len(self.channels)
         # Cue bounds: each known channel's documented range (or_env.channels), float32's range
         # for channels of a corpus this project does not know; observations are clipped to them.
         known = {c.name: (c.low, c.high) for c in CHANNELS}
         top = float(np.finfo(np.float32).max)
         # The ranges are widened to include 0, the fill value of a dropout.
-        self._cue_low = np.array([min(known.get(c, (-top, top))[0], 0.0) for c in self._channels],
+        self._cue_low = np.array([min(known.get(c, (-top, top))[0], 0.0) for c in self.channels],
                                  np.float32)
-        self._cue_high = np.array([max(known.get(c, (-top, top))[1], 0.0) for c in self._channels],
+        self._cue_high = np.array([max(known.get(c, (-top, top))[1], 0.0) for c in self.channels],
                                   np.float32)
         # Joint speeds are bounded at twice the data-sheet limit (only a collision could exceed it).
         self._qvel_bound = np.float32(2.0) * np.asarray(UR5E_LIMITS.velocity, np.float32)
@@ -227,6 +250,20 @@ class ScrubNurseEnv(gym.Env):
         self._timeline: SurgeonTimeline | None = None
         self._trials: dict = {}
 
+    def __getstate__(self) -> dict:
+        """For ``copy.deepcopy`` and ``pickle``: everything but the renderer and viewer (GL
+        contexts do not copy; the copy makes its own on its first ``render``)."""
+        state = self.__dict__.copy()
+        state["_renderer"] = state["_viewer"] = None
+        state["_data_counters"] = {name: np.copy(getattr(self.data, name)) for name in _UNPICKLED_DATA}
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        counters = state.pop("_data_counters")
+        self.__dict__.update(state)
+        for name, value in counters.items():
+            setattr(self.data, name, value)
+
     # ------------------------------------------------------------------ episode set-up
     def _load_corpus(self, path):
         path = Path(path)
@@ -246,19 +283,31 @@ class ScrubNurseEnv(gym.Env):
                              "recorded cue streams")
         return corpus
 
+    def _switch_corpus(self, path) -> None:
+        """``reset(options={"corpus": path})``: replay ``path`` (None: the synthetic surgeon) from
+        now on. The observation space is fixed at construction, so the cue channels must be the
+        ones it was built for, names and order; nothing changes unless the new source is valid."""
+        corpus = None if path is None else self._load_corpus(path)
+        channels = list(corpus.channels) if corpus is not None else list(CHANNEL_NAMES)
+        if channels != list(self.channels):
+            source = f"corpus {str(path)!r}" if corpus is not None else "the synthetic surgeon"
+            ours = list(self.channels)
+            j = next((j for j, (a, b) in enumerate(zip(channels, ours)) if a != b),
+                     min(len(channels), len(ours)))
+            raise InputError(f"reset: {source} has {len(channels)} cue channels, channel {j} "
+                             f"{channels[j] if j < len(channels) else None!r}; the observation "
+                             f"space was built for {len(ours)}, channel {j} "
+                             f"{ours[j] if j < len(ours) else None!r}: another channel layout "
+                             f"needs another env (pass the corpus to the constructor)")
+        self._corpus = corpus
+
     def _pick_trial(self, options: dict):
         unknown = set(options) - {"subject", "trial", "corpus"}
         if unknown:
             raise InputError(f"reset options: unknown keys {sorted(unknown)}; expected 'subject', "
                              "'trial', 'corpus'")
         if "corpus" in options:
-            self._corpus = self._load_corpus(options["corpus"])
-            if list(self._corpus.channels) != self._channels:
-                self._channels = list(self._corpus.channels)
-                self.figure = SurgeonFigure(self.room, self._channels, self.config.figure)
-                if len(self._channels) != self.observation_space["cues"].shape[1]:
-                    raise InputError("reset: a corpus passed in options must have the channel "
-                                     "count of the observation space; pass it to the constructor")
+            self._switch_corpus(options["corpus"])
         if self._corpus is not None:
             keys = sorted(self._corpus.recordings)
             subjects = sorted({s for s, _ in keys})
@@ -276,21 +325,33 @@ class ScrubNurseEnv(gym.Env):
         trial = options.get("trial")
         if trial is None:
             trial = trials[int(self.np_random.integers(len(trials)))]
-        elif self._corpus is not None and trial not in trials:
+        elif isinstance(trial, bool) or not isinstance(trial, (int, np.integer)) \
+                or trial not in trials:
             raise InputError(f"reset: subject {subject!r} has no trial {trial!r}; it has {trials}")
         if self._corpus is None:
             recording, events, said = self._synthetic_trial(subject, trial)
             wait_rng = np.random.default_rng(self.np_random.integers(2**63))
-            source = lambda n: self._surgeon.waiting_frames(subject, n, wait_rng)  # noqa: E731
+            # partials of bound methods, not lambdas: a copied or pickled env gets its own
+            source = partial(self._surgeon.waiting_frames, subject, rng=wait_rng)
         else:
             recording = self._corpus.recordings[(subject, trial)]
             events = [e for e in self._corpus.events if e.subject == subject and e.trial == trial]
             # A corpus does not say which names were spoken: each counts as said at its end.
             said = {e.start: e.length for e in events if e.label == "give"}
-            # A recorded corpus has no waiting model: the surgeon holds the request's last pose.
-            source = lambda n: np.repeat(  # noqa: E731
-                recording.signals[self._timeline.request.end - 1][None], n, axis=0)
+            source = partial(self._held_pose, recording.signals)
         return subject, int(trial), recording, events, source, said
+
+    def _held_pose(self, signals: np.ndarray, n: int) -> np.ndarray:
+        """``n`` frames of a corpus surgeon waiting. A recording has no waiting model: the
+        surgeon holds the request's last frame (each channel's last measurement up to it, so a
+        dropout at that frame does not last the whole wait), except for the right hand, which
+        is open and held out at the nominal handover point (``SurgeonFigure.held_out``) as the
+        synthetic surgeon's ``waiting_frames`` hold it, whatever the recording showed."""
+        seen = signals[: self._timeline.request.end]
+        valid = np.isfinite(seen)
+        last = seen.shape[0] - 1 - np.argmax(valid[::-1], axis=0)
+        frame = np.where(valid.any(axis=0), seen[last, np.arange(seen.shape[1])], np.nan)
+        return np.repeat(self.figure.held_out(frame)[None], n, axis=0)
 
     def _synthetic_trial(self, subject: str, trial: int):
         """The synthetic surgeon's trial, from a small cache (generating one takes ~50 ms)."""
@@ -302,6 +363,9 @@ class ScrubNurseEnv(gym.Env):
         return self._trials[key]
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if options is not None and not isinstance(options, Mapping):
+            raise InputError(f"reset options must be a dict (keys 'subject', 'trial', 'corpus'), "
+                             f"got {type(options).__name__} {options!r}")
         super().reset(seed=seed)
         subject, trial, recording, events, source, said = self._pick_trial(dict(options or {}))
         for e in events:
@@ -339,8 +403,10 @@ class ScrubNurseEnv(gym.Env):
         a = np.asarray(action)
         if a.shape != () or not np.issubdtype(a.dtype, np.integer) or isinstance(action, bool):
             raise InputError(f"action must be one integer in [0, {self.action_space.n}) "
-                             f"(0 noop, 1 cancel, 2 prepare, 3 ask, 4 present, {FETCH0}+j fetch and "
-                             f"{FETCH0}+K+j stage, {FETCH0}+2K+j park instruments[j]), got {action!r}")
+                             f"(0 noop, 1 cancel, 2 prepare, 3 ask, 4 present, {FETCH0}+j fetch, "
+                             f"{FETCH0 + len(self.instruments)}+j stage and "
+                             f"{FETCH0 + 2 * len(self.instruments)}+j park instruments[j]), "
+                             f"got {action!r}")
         if not 0 <= int(a) < self.action_space.n:
             raise InputError(f"action {int(a)} out of range [0, {self.action_space.n}): 0 noop, "
                              f"1 cancel, 2 prepare, 3 ask, 4 present, {FETCH0}+j fetch and "

@@ -63,6 +63,11 @@ def kinect_to_room(v: np.ndarray) -> np.ndarray:
     return np.array([-v[0], -v[2], v[1]])
 
 
+def room_to_kinect(v: np.ndarray) -> np.ndarray:
+    """A room-axes displacement in the Kinect frame (the inverse of :func:`kinect_to_room`)."""
+    return np.array([-v[0], v[2], -v[1]])
+
+
 @njit(cache=True)
 def _frame_quat(x_axis: np.ndarray) -> np.ndarray:
     """Quaternion (w, x, y, z) of a frame with the given x axis and its z axis as close to up as
@@ -162,6 +167,19 @@ class SurgeonFigure:
         if head is None or hand is None:  # nothing valid seen yet this episode
             return np.asarray(cfg.rest_hand, dtype=float)
         return self.room.surgeon.head_position + kinect_to_room(hand - head)
+
+    def held_out(self, frame: np.ndarray) -> np.ndarray:
+        """A copy of ``frame`` in which the right hand is open and held out at ``nominal_hand``
+        (in the frame's own Kinect coordinates, from its head position): how a surgeon waits for
+        an instrument. Channels this corpus lacks, or a head position that is a dropout, stay
+        as they are."""
+        out = np.array(frame, dtype=float)
+        if self._state is not None:
+            out[self._state] = 1.0
+        if self._head is not None and self._hand is not None and np.all(np.isfinite(out[self._head])):
+            reach = np.asarray(self.config.nominal_hand, dtype=float) - self.room.surgeon.head_position
+            out[self._hand] = out[self._head] + room_to_kinect(reach)
+        return out
 
     def pose(self, data: mujoco.MjData, frame: np.ndarray, ready: bool, holding: bool) -> None:
         """Set head, arm and hand mocap poses and the finger set-points for ``frame``."""

@@ -60,7 +60,8 @@ class StreamingPredictor:
     """p(give) per frame from a sliding window over a causally preprocessed stream."""
 
     def __init__(self, model: TTSNetClassifier, preprocessor: CausalPreprocessor,
-                 config: StreamingConfig = StreamingConfig()):
+                 config: StreamingConfig = StreamingConfig(),
+                 channels: Sequence[str] | None = None):
         self.model = model
         self.preprocessor = preprocessor
         self.config = config
@@ -68,6 +69,11 @@ class StreamingPredictor:
         if model.n_features_in_ != self.n_channels:
             raise InputError(f"model expects {model.n_features_in_} channels, the preprocessor "
                              f"{self.n_channels}: they come from different channel layouts")
+        # the names of the channels it was trained on, in order (None: not known)
+        self.channels = None if channels is None else tuple(str(c) for c in channels)
+        if self.channels is not None and len(self.channels) != self.n_channels:
+            raise InputError(f"channels names {len(self.channels)} channels, the model reads "
+                             f"{self.n_channels}")
         give = [k for k, c in enumerate(model.classes_.tolist()) if c in (1, "give")]
         if len(give) != 1:
             raise InputError(f"model classes {model.classes_.tolist()} have no give class (1 or 'give')")
@@ -98,7 +104,7 @@ class StreamingPredictor:
         keep.sort()
         model = TTSNetClassifier(**{**PAPER_PARAMS, **model_params}).fit(
             [windows[i] for i in keep], labels[keep])
-        return cls(model, CausalPreprocessor(pipeline), config)
+        return cls(model, CausalPreprocessor(pipeline), config, corpus.channels)
 
     def reset(self) -> None:
         """Start a new stream (a new recording)."""

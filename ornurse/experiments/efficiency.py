@@ -292,7 +292,7 @@ def run_episode(env: ScrubNurseEnv, policy, subject: str, trial: int, max_reques
     """Run ``policy`` through one procedure; ``on_step(env, obs, info, policy)`` sees each step."""
     start = time.perf_counter()
     obs, info = env.reset(seed=seed, options={"subject": subject, "trial": trial})
-    policy.reset(env.unwrapped.instruments, obs["cues"].shape[1])
+    policy.reset(env.unwrapped.instruments, env.unwrapped.channels)
     log = {k: [] for k in ("label", "phase", "p_give", "waiting", "predicted", "requested")}
     contacts = 0
     while True:

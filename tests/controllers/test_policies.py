@@ -218,6 +218,15 @@ def test_a_model_from_another_channel_layout_or_tray_is_rejected_at_reset():
         ProactivePolicy(None, None)
 
 
+def test_a_model_trained_on_other_channel_names_is_rejected_at_reset_even_at_the_same_count():
+    turn = ScriptedTurn([0.1])
+    turn.channels = ("a", "b", "c", "d")
+    ProactivePolicy(turn, None).reset(KINDS, ["a", "b", "c", "d"])
+    ProactivePolicy(turn, None).reset(KINDS, 4)  # a count alone can only be compared by count
+    with pytest.raises(ValueError, match="cue channel 1 is 'b', the environment's is 'c'"):
+        ProactivePolicy(turn, None).reset(KINDS, ["a", "c", "b", "d"])
+
+
 def test_oracle_stages_the_next_request_and_presents_lead_seconds_before_it():
     policy = OraclePolicy(lead_s=0.2)
     policy.reset(KINDS)

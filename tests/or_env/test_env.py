@@ -216,6 +216,91 @@ def test_corpus_trials_replay_their_recorded_frames_as_observations(tmp_path):
     e.close()
 
 
+def _oracle_run(e, steps, options):
+    from controllers.policies import OraclePolicy
+
+    obs, info = e.reset(seed=0, options=options)
+    policy = OraclePolicy()
+    policy.reset(e.instruments)
+    for _ in range(steps):
+        obs, _, term, trunc, info = e.step(policy.act(obs, info))
+        if term or trunc:
+            break
+    return info
+
+
+def test_a_corpus_surgeon_waits_with_the_open_hand_held_out_and_is_served_as_the_synthetic_one(
+        tmp_path):
+    surgeon = SurgeonConfig(n_subjects=1, n_trials=1, seed=0)
+    save_corpus(SyntheticSurgeon(surgeon).corpus(), tmp_path / "c")
+    replay = ScrubNurseEnv(corpus=tmp_path / "c")
+    synthetic = ScrubNurseEnv(config=EnvConfig(surgeon=surgeon))
+    options = {"subject": "S01", "trial": 1}
+    served = [_oracle_run(e, 700, options)["requests_done"] for e in (replay, synthetic)]
+    state = replay.channels.index("kinect.handRight_state")
+    frames = replay._held_pose(replay._corpus.recordings[("S01", 1)].signals, 2)
+    replay.close(), synthetic.close()
+    assert served[0] == served[1] >= 3  # the recorded hand state at a request's end is closed
+    assert frames[:, state].tolist() == [1.0, 1.0] and np.isfinite(frames).all()
+
+
+def test_a_rejected_corpus_in_reset_options_leaves_the_env_as_it_was(tmp_path):
+    from ttsnet.corpus import Corpus
+
+    corpus = SyntheticSurgeon(SurgeonConfig(n_subjects=1, n_trials=1)).corpus()
+    order = corpus.channels[1:] + corpus.channels[:1]
+    swapped = Corpus(corpus.rate_hz, order, corpus.instruments, corpus.events,
+                     {k: type(r)(r.subject, r.trial, np.roll(r.signals, -1, axis=1))
+                      for k, r in corpus.recordings.items()})
+    save_corpus(swapped, tmp_path / "swapped")
+    save_corpus(corpus, tmp_path / "same")
+    e = ScrubNurseEnv()
+    with pytest.raises(ValueError, match="channel 0 'myo.emg_2'.*channel 0 'myo.emg_1'"):
+        e.reset(options={"corpus": tmp_path / "swapped"})
+    assert e._corpus is None and e.channels == ScrubNurseEnv().channels
+    e.reset(seed=0)
+    assert e.step(0)[0]["cues"].shape == e.observation_space["cues"].shape
+    e.reset(seed=0, options={"corpus": tmp_path / "same"})
+    assert e._corpus is not None
+    e.reset(seed=0, options={"corpus": None})  # back to the synthetic surgeon
+    assert e._corpus is None and e.subject in e._surgeon.subject_ids
+    e.close()
+
+
+def test_a_deep_copied_or_pickled_env_goes_on_exactly_as_the_original():
+    import copy
+    import pickle
+
+    from controllers.policies import OraclePolicy
+
+    e = ScrubNurseEnv()
+    obs, info = e.reset(seed=4, options={"subject": "S02", "trial": 1})
+    policy = OraclePolicy()
+    policy.reset(e.instruments)
+    for _ in range(120):
+        obs, _, _, _, info = e.step(policy.act(obs, info))
+    twins = [copy.deepcopy(e), pickle.loads(pickle.dumps(e))]
+    runs = []
+    for env in [e] + twins:
+        p, o, i, run = copy.deepcopy(policy), obs, info, []
+        for _ in range(300):
+            o, r, term, trunc, i = env.step(p.act(o, i))
+            run.append((o, r, term, trunc))
+        runs.append(run)
+    assert all(_same(runs[0], run) for run in runs[1:])
+    assert runs[0][-1][0]["delivered"].sum() > obs["delivered"].sum()  # served after the copy
+    for env in [e] + twins:
+        env.close()
+
+
+def test_frames_larger_than_the_scene_framebuffer_render():
+    e = ScrubNurseEnv(render_mode="rgb_array", width=1600, height=90)
+    e.reset(seed=0)
+    frame = e.render()
+    e.close()
+    assert frame.shape == (90, 1600, 3) and frame.std() > 5
+
+
 def test_rgb_array_rendering_and_the_video_helper(tmp_path):
     e = ScrubNurseEnv(render_mode="rgb_array", width=160, height=120, camera="nurse")
     e.reset(seed=1)
@@ -253,8 +338,20 @@ def test_bad_reset_options_and_config_values_are_rejected(env):
         env.reset(options={"subjet": "S01"})
     with pytest.raises(ValueError, match="unknown subject"):
         env.reset(options={"subject": "nobody"})
+    with pytest.raises(ValueError, match="options must be a dict"):
+        env.reset(options="S01")
+    for trial in (99, 1.0, True):
+        with pytest.raises(ValueError, match="has no trial"):
+            env.reset(options={"subject": "S01", "trial": trial})
     with pytest.raises(ValueError, match="window"):
         EnvConfig(window=0)
+    for bad, message in [(dict(max_wait_s=float("nan")), "max_wait_s must be a finite number"),
+                         (dict(handover_low=(0, 0)), "handover_low must be 3 finite"),
+                         (dict(waiting_chunk=0), "waiting_chunk must be a positive integer"),
+                         (dict(window=True), "window must be a positive integer"),
+                         (dict(capture_radius=0.0), "capture_radius must be a finite number > 0")]:
+        with pytest.raises(ValueError, match=message):
+            EnvConfig(**bad)
     with pytest.raises(ValueError, match="render_mode"):
         ScrubNurseEnv(render_mode="video")
 
