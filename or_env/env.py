@@ -255,7 +255,8 @@ class ScrubNurseEnv(gym.Env):
         contexts do not copy; the copy makes its own on its first ``render``)."""
         state = self.__dict__.copy()
         state["_renderer"] = state["_viewer"] = None
-        state["_data_counters"] = {name: np.copy(getattr(self.data, name)) for name in _UNPICKLED_DATA}
+        state["_data_counters"] = {name: np.copy(getattr(self.data, name))
+                                   for name in _UNPICKLED_DATA}
         return state
 
     def __setstate__(self, state: dict) -> None:

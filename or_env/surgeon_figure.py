@@ -176,8 +176,9 @@ class SurgeonFigure:
         out = np.array(frame, dtype=float)
         if self._state is not None:
             out[self._state] = 1.0
-        if self._head is not None and self._hand is not None and np.all(np.isfinite(out[self._head])):
-            reach = np.asarray(self.config.nominal_hand, dtype=float) - self.room.surgeon.head_position
+        if self._head is not None and self._hand is not None \
+                and np.all(np.isfinite(out[self._head])):
+            reach = np.asarray(self.config.nominal_hand, float) - self.room.surgeon.head_position
             out[self._hand] = out[self._head] + room_to_kinect(reach)
         return out
 

@@ -232,8 +232,8 @@ class ZNormalizer(TransformerMixin, BaseEstimator):
     it maps to exactly 0 in every mode, whatever its value, rather than to round-off noise
     blown up by ``1 / min_std``.
 
-    Attributes after fit: ``mean_`` (M,), ``var_`` (M,), ``scale_`` (M,) = sqrt(max(var_, min_std^2)),
-    ``constant_`` (M,) bool.
+    Attributes after fit: ``mean_`` (M,), ``var_`` (M,), ``scale_`` (M,) =
+    sqrt(max(var_, min_std^2)), ``constant_`` (M,) bool.
     """
 
     _parameter_constraints: dict = {

@@ -1,7 +1,8 @@
 """Tables and plots of F1(tau) curves, shared by ``ttsnet eval`` and the benchmark scripts.
 
-A *curve* is a mapping with ``"f1"`` (tau key, as :func:`ttsnet.evaluate.tau_key` writes it -> F1 of the give class) and
-``"auc"`` (eq. (11)), as :func:`ttsnet.evaluate.summarise` returns it.
+A *curve* is a mapping with ``"f1"`` (tau key, as :func:`ttsnet.evaluate.tau_key` writes it,
+-> F1 of the give class) and ``"auc"`` (eq. (11)), as :func:`ttsnet.evaluate.summarise` returns
+it.
 """
 
 from __future__ import annotations

@@ -84,7 +84,8 @@ def _check(args: argparse.Namespace) -> int:
     print(f"  events: {stats['n_events']} ({lab['give']} give, {lab['keep']} keep), length "
           f"{lengths['min']}-{lengths['max']} frames (mean {lengths['mean']:.1f})")
     unnamed = lab["give"] - sum(stats["requests_per_instrument"].values())
-    print("  requests: " + ", ".join(f"{k} {v}" for k, v in stats["requests_per_instrument"].items())
+    print("  requests: "
+          + ", ".join(f"{k} {v}" for k, v in stats["requests_per_instrument"].items())
           + (f"; {unnamed} give events name no instrument" if unnamed else ""))
     for subject, counts in stats["events_per_subject"].items():
         print(f"  {subject}: {counts['give']} give, {counts['keep']} keep")

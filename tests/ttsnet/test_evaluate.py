@@ -75,7 +75,8 @@ def test_taus_off_the_tenths_keep_a_column_each(small_corpus):
 
 
 def test_a_subject_with_signals_but_no_events_is_never_held_out_and_is_reported(small_corpus):
-    silent = Recording("ZZ", 1, small_corpus.recordings[next(iter(small_corpus.recordings))].signals)
+    signals = next(iter(small_corpus.recordings.values())).signals
+    silent = Recording("ZZ", 1, signals)
     corpus = Corpus(small_corpus.rate_hz, small_corpus.channels, small_corpus.instruments,
                     small_corpus.events, {**small_corpus.recordings, ("ZZ", 1): silent})
     results = evaluate(corpus, EvalConfig(methods=("hmm",), taus=(0.5, 1.0)))
