@@ -35,6 +35,7 @@ import or_env.env as env_module
 from controllers.ik import ArmIK
 from controllers.trajectory import JointTrajectory
 from or_env.env import CAMERAS, FETCH0, ScrubNurseEnv
+from ornurse.commands import positive_int
 
 RESULTS = Path(__file__).resolve().parent / "results"
 LEAD_FRAMES = 100  # the oracle starts a fetch this long (5 s) before the request
@@ -92,12 +93,10 @@ class Timer:
 
 def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--episodes", type=int, default=1)
-    ap.add_argument("--render-frames", type=int, default=40)
-    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--episodes", type=positive_int, default=1)
+    ap.add_argument("--render-frames", type=positive_int, default=40)
+    ap.add_argument("--repeats", type=positive_int, default=3)
     args = ap.parse_args(argv)
-    if args.episodes < 1 or args.render_frames < 1 or args.repeats < 1:
-        raise ValueError("--episodes, --render-frames and --repeats must be >= 1")
     episodes = [(s, {"subject": f"S{1 + s % 12:02d}", "trial": 1 + s % 5})
                 for s in range(args.episodes)]
 

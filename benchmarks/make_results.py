@@ -10,6 +10,7 @@ replaced by ``benchmarks/results/name.md``.
 
 from __future__ import annotations
 
+import argparse
 import re
 import sys
 from pathlib import Path
@@ -68,7 +69,9 @@ speed and streaming tables were not rerun after this change.
 """
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
+    argparse.ArgumentParser(prog="python benchmarks/make_results.py", description=__doc__,
+                            formatter_class=argparse.RawDescriptionHelpFormatter).parse_args(argv)
     parts = [PREAMBLE]
     for title, stem in SECTIONS:
         parts.append(f"## {title}\n")

@@ -8,6 +8,7 @@ them in order and stops at the first failure.
 
 from __future__ import annotations
 
+import argparse
 import subprocess
 import sys
 from pathlib import Path
@@ -31,7 +32,11 @@ BENCHMARKS = (
 
 
 def main(argv: list[str]) -> int:
-    quick = "--quick" in argv
+    parser = argparse.ArgumentParser(prog="python benchmarks/run_all.py", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quick", action="store_true",
+                        help="each benchmark's smoke-run settings (where it has them)")
+    quick = parser.parse_args(argv).quick
     for script, args, quick_args in BENCHMARKS:
         path = HERE / script
         if not path.exists():

@@ -38,6 +38,7 @@ from pathlib import Path
 import numba
 import numpy as np
 
+from ornurse.commands import positive_int
 from ttsnet.snn import SNNConfig, SpikingNetwork, presentation_order
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -210,9 +211,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="20 s plastic, 32 inputs")
     parser.add_argument("--no-brian2", action="store_true", help="time this engine only")
-    parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--plastic-s", type=int, default=None)
-    parser.add_argument("--inputs", type=int, default=None)
+    parser.add_argument("--repeats", type=positive_int, default=3)
+    parser.add_argument("--plastic-s", type=positive_int, default=None)
+    parser.add_argument("--inputs", type=positive_int, default=None)
     parser.add_argument("--worker", nargs=2, metavar=("TARGET", "CASE"), help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     plastic_s = args.plastic_s or (20 if args.quick else 900)

@@ -33,6 +33,16 @@ def build_parser(prog: str = "ornurse") -> argparse.ArgumentParser:
     return parser
 
 
+def offscreen_gl(environ=os.environ) -> None:
+    """Every command renders offscreen (the demo's videos, the benchmarks' frames): on a Linux
+    machine without a display, where MuJoCo's default GLFW cannot start, use EGL (Mesa's
+    software EGL where there is no GPU), unless ``MUJOCO_GL`` already says otherwise."""
+    headless = sys.platform.startswith("linux") and not (environ.get("DISPLAY")
+                                                         or environ.get("WAYLAND_DISPLAY"))
+    if headless and "MUJOCO_GL" not in environ:
+        environ["MUJOCO_GL"] = "egl"
+
+
 def main(argv: list[str] | None = None) -> int:
     prog = os.path.basename(sys.argv[0]) if argv is None else "ornurse"
     prog = prog if prog in ("ornurse", "ttsnet") else "ornurse"
@@ -43,6 +53,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     from sklearn.utils._param_validation import InvalidParameterError
 
+    offscreen_gl()  # before any command imports mujoco
     try:
         return int(args.func(args) or 0)
     except (OrnurseError, InvalidParameterError) as exc:  # user errors: one line, no traceback

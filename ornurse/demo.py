@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ornurse.commands import refuse_beside_quick
 from ornurse.experiments.efficiency import EfficiencyConfig, Episode, fold_models, make_policies, \
     run_episode, summarise
 from or_env.env import EnvConfig, ScrubNurseEnv
@@ -127,20 +128,28 @@ def timeline_plot(episodes: list[Episode], cues: dict[str, np.ndarray], path: Pa
 
 
 DEFAULT_REQUESTS = 4
+DEFAULT_PRESENTATIONS = 300
+DEFAULT_NETWORKS = 6
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The demo's options (shared by ``python -m ornurse.demo`` and ``ornurse demo``)."""
-    from ornurse.commands import writable_dir
+    from ornurse.commands import positive_int, writable_dir
 
-    parser.add_argument("--out", type=writable_dir, default=Path("out/demo"))
+    parser.add_argument("--out", type=writable_dir, default=Path("out/demo"),
+                        help="directory for the videos, plot, summary and cached models "
+                             "(default out/demo)")
+    # the options --quick sets are None when absent, so that one given beside it is an error
     length = parser.add_mutually_exclusive_group()
-    length.add_argument("--requests", type=int, default=DEFAULT_REQUESTS,
+    length.add_argument("--requests", type=positive_int, default=None,
                         help=f"stop after this many requests (default {DEFAULT_REQUESTS})")
     length.add_argument("--full", action="store_true", help="run the whole procedure")
-    parser.add_argument("--presentations", type=int, default=300, help="STDP presentations per network")
-    parser.add_argument("--networks", type=int, default=6, help="networks of the streaming TTSNet")
-    parser.add_argument("--subject", default="S01")
+    parser.add_argument("--presentations", type=positive_int, default=None,
+                        help=f"STDP presentations per network (default {DEFAULT_PRESENTATIONS})")
+    parser.add_argument("--networks", type=positive_int, default=None,
+                        help=f"networks of the streaming TTSNet (default {DEFAULT_NETWORKS})")
+    parser.add_argument("--subject", default="S01",
+                        help="the held-out surgeon the two policies serve (default S01)")
     parser.add_argument("--quick", action="store_true",
                         help="3 requests, 150 presentations, 4 networks (a smoke run)")
     parser.add_argument("--publish", action="store_true",
@@ -164,11 +173,11 @@ def command_line(args: argparse.Namespace) -> str:
     else:
         if args.full:
             parts.append("--full")
-        elif args.requests != DEFAULT_REQUESTS:
+        elif args.requests not in (None, DEFAULT_REQUESTS):
             parts.append(f"--requests {args.requests}")
-        if args.presentations != 300:
+        if args.presentations not in (None, DEFAULT_PRESENTATIONS):
             parts.append(f"--presentations {args.presentations}")
-        if args.networks != 6:
+        if args.networks not in (None, DEFAULT_NETWORKS):
             parts.append(f"--networks {args.networks}")
     if args.subject != "S01":
         parts.append(f"--subject {args.subject}")
@@ -179,8 +188,16 @@ def command_line(args: argparse.Namespace) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Train, run both policies, write the videos, the plot and the summary into ``args.out``."""
+    given = [flag for flag, value in (("--requests", args.requests), ("--full", args.full or None),
+             ("--presentations", args.presentations), ("--networks", args.networks))
+             if value is not None]
+    if args.quick:
+        refuse_beside_quick(given)
     if args.quick:
         args.requests, args.presentations, args.networks, args.full = 3, 150, 4, False
+    args.requests = DEFAULT_REQUESTS if args.requests is None else args.requests
+    args.presentations = args.presentations or DEFAULT_PRESENTATIONS
+    args.networks = args.networks or DEFAULT_NETWORKS
     requests = None if args.full else args.requests
     start = time.perf_counter()
     args.out.mkdir(parents=True, exist_ok=True)

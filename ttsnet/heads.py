@@ -178,7 +178,16 @@ def inner_splits(labels: np.ndarray, groups: np.ndarray | None, n_splits: int,
     n = labels.shape[0]
     if groups is not None and np.unique(groups).size >= 2:
         k = int(min(n_splits, np.unique(groups).size))
-        return list(GroupKFold(k).split(np.zeros(n), labels, groups))
+        folds = list(GroupKFold(k).split(np.zeros(n), labels, groups))
+        for train, test in folds:
+            missing = sorted({0, 1} - set(np.unique(labels[train]).tolist()))
+            if missing:
+                raise InputError(
+                    f"inner folds: holding out subjects {sorted(set(groups[test].tolist()))} "
+                    f"leaves training subjects {sorted(set(groups[train].tolist()))} without "
+                    f"any {'give' if missing == [1] else 'keep'} event; every inner fold needs "
+                    f"both classes (more subjects, or subjects with both kinds of event)")
+        return folds
     k = int(min(n_splits, np.bincount(labels).min()))
     if k < 2:
         raise InputError("inner folds: each class needs at least two events")

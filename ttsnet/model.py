@@ -47,6 +47,7 @@ import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin, _fit_context
 from sklearn.preprocessing import StandardScaler
 from sklearn.utils._param_validation import Interval, StrOptions
+from sklearn.utils.metaestimators import available_if
 from sklearn.utils.validation import check_is_fitted
 
 from ttsnet import filters
@@ -58,7 +59,7 @@ from ttsnet.heads import FUSIONS, GRIDS, HEADS, HeadChoice, head_builder, refit_
 from ttsnet.nhnf import AXES, NORMS, nhnf
 from ttsnet.quantize import PercentileQuantizer
 from ttsnet.report import jsonable
-from ttsnet.sklearn_api import event_list_tags
+from ttsnet.sklearn_api import encode_labels, event_list_tags
 from ttsnet.snn import STDP_RULES, SNNConfig, SpikeBatch, SpikingNetwork, STDPConfig
 
 PARTIAL_MODES = ("continue", "prefix")
@@ -223,7 +224,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         for tau in list(taus) + [float(t) for t in self.objective_taus] + list(self.selection_taus or ()):
             prefix_length(1, float(tau))
         X = check_events(X, None, self.lead_in)
-        y = self._encode_labels(y, len(X))
+        self.classes_, y = encode_labels(y, len(X))
         if groups is not None and np.shape(groups) != (len(X),):
             raise InputError(f"groups must hold one subject id per event ({len(X)}), got shape "
                              f"{np.shape(groups)}")
@@ -261,6 +262,8 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         return [(n, head_builder(n, self.random_state), GRIDS[n]) for n in names]
 
     def _train_taus(self) -> list[float]:
+        if self.train_taus is not None and not len(self.train_taus):
+            raise InputError("train_taus: at least one training fraction (or None: full events)")
         return sorted({1.0} if self.train_taus is None else {float(t) for t in self.train_taus})
 
     def _fit_features(self, X: list[np.ndarray], y: np.ndarray) -> None:
@@ -415,16 +418,21 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         """(n_events,) give score of the first ``tau`` of each event (see :meth:`decision_at`)."""
         return self.decision_at(X, [tau], mode)[float(tau)]
 
+    def _has_probabilities(self) -> bool:
+        if self.head != "paper":
+            raise AttributeError(f"head {self.head!r} gives no probabilities (it ranks by a "
+                                 "thresholded score): use decision_function or predict")
+        return True
+
+    # absent unless head="paper", so scikit-learn's hasattr checks (soft voting, scorers) see it
+    @available_if(_has_probabilities)
     def predict_proba(self, X: Sequence[np.ndarray], tau: float = 1.0,
                       mode: str | None = None) -> np.ndarray:
-        """(n_events x 2) Platt-scaled probabilities of keep and give from the first ``tau`` of
+        """(n_events x 2) Platt-scaled probabilities of ``classes_`` from the first ``tau`` of
         each event; only ``head="paper"`` has them (the other heads decide by a threshold
         chosen on inner folds, see :meth:`decision_function`)."""
         check_is_fitted(self, "classifier_")
         X = check_events(X, self.n_features_in_, self.lead_in)
-        if self.head != "paper":
-            raise InputError(f"head {self.head!r} gives no probabilities (it ranks by a "
-                             "thresholded score): use decision_function or predict")
         d = self._head_descriptors(X, [float(tau)], self._mode(mode))[float(tau)]
         return self.classifier_.predict_proba(self.scaler_.transform(d))
 
@@ -458,15 +466,6 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         return spikes, np.full(len(levels), self.t_ms)
 
     # ------------------------------------------------------------------ helpers
-    def _encode_labels(self, y, n: int) -> np.ndarray:
-        y = np.asarray(y)
-        if y.shape != (n,):
-            raise InputError(f"y must hold one label per event ({n}), got shape {y.shape}")
-        self.classes_, encoded = np.unique(y, return_inverse=True)
-        if self.classes_.size != 2:
-            raise InputError(f"training needs exactly two classes (keep and give), got {self.classes_.tolist()}")
-        return encoded.astype(np.int64)
-
     def fit_report(self) -> dict:
         """What the inner folds chose (JSON-able), for the evaluation's results."""
         check_is_fitted(self, "classifier_")

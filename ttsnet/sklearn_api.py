@@ -72,3 +72,20 @@ def check_frames(estimator, X, *, reset: bool, allow_nan: bool) -> tuple[list[np
 def _check_nan(a: np.ndarray, allow_nan: bool, where: str) -> None:
     if not allow_nan and np.isnan(a).any():
         raise InputError(f"{where} contains NaN (fill dropouts first, e.g. with DropoutFiller)")
+
+
+def encode_labels(y, n_events: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(classes, y encoded as 0/1)`` for a turn-taking classifier: exactly two classes, one
+    label per event. ``classes[1]`` is the positive class, the one ``decision_function`` scores
+    (as in scikit-learn's binary estimators): give, whether the labels are 0 = keep / 1 = give
+    or the corpus's own ``"keep"`` / ``"give"`` (which sorted order would put the other way
+    round); of any other pair, the later in sorted order."""
+    y = np.asarray(y)
+    if y.shape != (n_events,):
+        raise InputError(f"y must hold one label per event ({n_events}), got shape {y.shape}")
+    classes = np.unique(y)
+    if classes.size != 2:
+        raise InputError(f"training needs exactly two classes (keep and give), got {classes.tolist()}")
+    if set(classes.tolist()) == {"give", "keep"}:
+        classes = classes[::-1]
+    return classes, (y == classes[1]).astype(np.int64)

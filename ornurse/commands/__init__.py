@@ -10,7 +10,10 @@ from __future__ import annotations
 import argparse
 import os
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
+
+from ttsnet.errors import ConfigError
 
 
 def comma_names(text: str) -> tuple[str, ...]:
@@ -24,6 +27,24 @@ def comma_floats(text: str) -> tuple[float, ...]:
         return tuple(float(t) for t in comma_names(text))
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
+
+
+def refuse_beside_quick(flags: Sequence[str]) -> None:
+    """Options that ``--quick`` sets itself, given beside it: an error, never silently ignored."""
+    if flags:
+        raise ConfigError(f"{', '.join(flags)} and --quick: --quick sets "
+                          f"{'it' if len(flags) == 1 else 'them'} itself; give one or the other")
+
+
+def positive_int(text: str) -> int:
+    """``"3"`` -> ``3``, an integer >= 1 (an argparse type)."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
+    return value
 
 
 def comma_ints(text: str) -> tuple[int, ...]:

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ornurse.commands import help_text, writable_dir
+from ornurse.commands import help_text, positive_int, refuse_beside_quick, writable_dir
 from ornurse.experiments import EXPERIMENTS
 from ornurse.experiments.options import add_config_arguments, command_line, config_from_args
 
@@ -20,9 +20,12 @@ def register(subparsers) -> None:
     sub = p.add_subparsers(dest="bench", metavar="BENCHMARK", required=True)
     e = sub.add_parser("efficiency", help="surgeon idle time and fluency per policy")
     e.add_argument("--subjects", default=None, help="comma-separated held-out subjects (default all)")
-    e.add_argument("--trial", type=int, default=1)
-    e.add_argument("--presentations", type=int, default=3600, help="STDP presentations per network")
-    e.add_argument("--max-requests", type=int, default=None, help="stop each procedure after N requests")
+    e.add_argument("--trial", type=positive_int, default=1)
+    # None when absent, so that one given beside --quick (which sets them) is an error
+    e.add_argument("--presentations", type=positive_int, default=None,
+                   help="STDP presentations per network (default 3600)")
+    e.add_argument("--max-requests", type=positive_int, default=None,
+                   help="stop each procedure after N requests")
     e.add_argument("--quick", action="store_true",
                    help="2 subjects, 6 requests each, 300 presentations, 6 networks")
     e.add_argument("--out", type=writable_dir, default=RESULTS, help="directory for efficiency.{json,md,png}")
@@ -59,7 +62,7 @@ def efficiency_command(args) -> str:
     if args.quick:
         parts.append("--quick")
     for flag, value, default in (("--subjects", args.subjects, None), ("--trial", args.trial, 1),
-                                 ("--presentations", args.presentations, 3600),
+                                 ("--presentations", args.presentations, None),
                                  ("--max-requests", args.max_requests, None), ("--seed", args.seed, 0),
                                  ("--jobs", args.jobs, 2)):
         if value != default:
@@ -72,7 +75,11 @@ def efficiency_command(args) -> str:
 def run_efficiency_command(args) -> int:
     from ornurse.experiments.efficiency import EfficiencyConfig, run_efficiency, write_efficiency
 
-    options = dict(trial=args.trial, n_presentations=args.presentations,
+    given = [flag for flag, value in (("--subjects", args.subjects), ("--presentations",
+             args.presentations), ("--max-requests", args.max_requests)) if value is not None]
+    if args.quick:
+        refuse_beside_quick(given)
+    options = dict(trial=args.trial, n_presentations=args.presentations or 3600,
                    max_requests=args.max_requests, seed=args.seed, n_jobs=args.jobs)
     if args.quick:
         options.update(subjects=("S01", "S02"), max_requests=6, n_presentations=300, n_features=6)

@@ -80,6 +80,7 @@ def _check(args: argparse.Namespace) -> int:
     print(f"  {stats['n_subjects']} subjects, {stats['n_recordings']} recordings"
           + (f", {stats['n_frames']} frames ({stats['duration_s'] / 60:.1f} min), "
              f"dropouts {100 * stats['dropout_fraction']:.2f} %" if stats["has_signals"]
+             else " (signals.csv not read: --events-only)" if args.events_only
              else " (no signals.csv)"))
     print(f"  events: {stats['n_events']} ({lab['give']} give, {lab['keep']} keep), length "
           f"{lengths['min']}-{lengths['max']} frames (mean {lengths['mean']:.1f})")

@@ -390,6 +390,14 @@ def run_efficiency(config: EfficiencyConfig = EfficiencyConfig(), corpus: Corpus
     start = time.perf_counter()
     corpus = SyntheticSurgeon(config.surgeon).corpus() if corpus is None else corpus
     subjects = list(config.subjects or corpus.subjects)
+    # checked before any fold trains, not when the first episode resets
+    for subject in subjects:
+        if subject not in corpus.subjects:
+            raise ConfigError(f"subjects: unknown subject {subject!r}; the corpus has "
+                              f"{corpus.subjects}")
+        if (subject, config.trial) not in corpus.recordings:
+            raise ConfigError(f"trial: subject {subject!r} has no trial {config.trial}; it has "
+                              f"{sorted(t for s, t in corpus.recordings if s == subject)}")
     folds = run_folds(run_fold, corpus, subjects, config, n_jobs=config.n_jobs, progress=progress,
                       desc="held-out subjects")
     episodes = [e for f in folds for e in f["episodes"]]

@@ -113,9 +113,10 @@ class FiguresConfig:
     corpus: Path | None = field(default=None, metadata={"help": "corpus directory (default: the synthetic default corpus)"})
     only: tuple[str, ...] = field(default=EXPERIMENTS, metadata={"help": "experiments to run"})
     quick: bool = field(default=False, metadata={"help": "3 folds, 150 presentations"})
-    folds: int = field(default=0, metadata={"help": "at most this many folds (0: all)"})
-    presentations: int = field(default=3600, metadata={"help": "STDP presentations per network"})
-    features: int = field(default=10, metadata={"help": "networks (selected features)"})
+    folds: int = field(default=0, metadata={"help": "at most this many folds (0: all)", "min": 0})
+    presentations: int = field(default=3600, metadata={"help": "STDP presentations per network",
+                                                       "min": 1, "quick": True})
+    features: int = field(default=10, metadata={"help": "networks (selected features)", "min": 1})
     seed: int = field(default=0, metadata={"help": "random seed"})
     jobs: int = field(default=1, metadata={"help": "folds run in parallel"})
 

@@ -36,7 +36,7 @@ class ObjectsScalingConfig:
     trials: int = field(default=4, metadata={"help": "trials per subject"})
     instruments: int = field(default=25, metadata={"help": "instruments of the grammar"})
     concentration: float = field(default=0.3, metadata={
-        "help": "Dirichlet concentration of each next-instrument distribution"})
+        "help": "Dirichlet concentration of each next-instrument distribution", "above": 0})
     methods: tuple[str, ...] = field(default=("counts", "robot"), metadata={
         "help": "next-instrument methods to time (ttsnet.next_instrument.evaluate.METHODS)"})
     seed: int = field(default=0, metadata={"help": "random seed of the grammar and the sequences"})

@@ -66,9 +66,11 @@ def _stream_fold(corpus, held_out: str, presentations: int):
 @dataclass(frozen=True)
 class StreamingBenchConfig:
     quick: bool = field(default=False, metadata={"help": "1 fold, 300 presentations, a 2-minute stream"})
-    folds: int = field(default=3, metadata={"help": "held-out subjects"})
-    hours: float = field(default=1.0, metadata={"help": "length of the memory stream (h)"})
-    presentations: int = field(default=3600, metadata={"help": "STDP presentations per network"})
+    folds: int = field(default=3, metadata={"help": "held-out subjects", "min": 1, "quick": True})
+    hours: float = field(default=1.0, metadata={"help": "length of the memory stream (h)",
+                                                "above": 0, "quick": True})
+    presentations: int = field(default=3600, metadata={"help": "STDP presentations per network",
+                                                       "min": 1, "quick": True})
     seed: int = field(default=0, metadata={"help": "corpus seed"})
 
 

@@ -66,10 +66,11 @@ class Table3Config:
     jobs: int = field(default=2, metadata={"help": "folds run in parallel"})
     seed: int = field(default=0, metadata={"help": "random seed"})
     bayes_trials: int = field(default=100_000, metadata={
-        "help": "Monte Carlo trials of the grammar for the Bayes limit (synthetic corpus only)"})
+        "help": "Monte Carlo trials of the grammar for the Bayes limit (synthetic corpus only; "
+                "0: no limit)", "min": 0})
     fresh_draws: int = field(default=20, metadata={
         "help": "draws of fresh training subjects from the grammar for the robot's reference "
-                "without leave-one-subject-out (synthetic corpus only; 0: none)"})
+                "without leave-one-subject-out (synthetic corpus only; 0: none)", "min": 0})
 
 
 CONFIG = Table3Config
@@ -95,7 +96,8 @@ def run_table3(config: Table3Config = Table3Config()) -> dict:
                                            n_jobs=config.jobs,
                                            oversample=not config.no_oversampling, progress=True,
                                            return_proba=limit)
-    results.update(corpus_note=note, machine=started_on, n_jobs=config.jobs)
+    results.update(corpus_note=note, machine=started_on, n_jobs=config.jobs,
+                   synthetic=config.corpus is None)
     if limit:
         chosen = [NgramConfig(**{k: fold[k] for k in NGRAM_FIELDS})
                   for fold in results.get("robot_selection", [])]
@@ -321,7 +323,9 @@ def markdown(results: dict) -> str:
         lines += _fresh_and_close_calls(b, corpus["subjects"])
     lines.append("Our numbers come from the synthetic corpus (its stochastic request grammar, "
                  "or_env/procedure.py), not from the paper's recordings; the paper's are printed "
-                 "beside them as anchors only.")
+                 "beside them as anchors only." if results.get("synthetic", True) else
+                 "The paper's numbers come from its own recordings, not from this corpus: they "
+                 "are printed beside ours as anchors only.")
     return "\n".join(lines) + "\n"
 
 

@@ -130,3 +130,38 @@ def test_corpus_errors_name_the_file(tmp_path):
     (tmp_path / "meta.json").write_text("{not json")
     with pytest.raises(CorpusError, match="meta.json"):
         load_corpus(tmp_path)
+
+
+@pytest.mark.parametrize("environ, expected", [
+    ({}, "egl"), ({"DISPLAY": ":0"}, None), ({"WAYLAND_DISPLAY": "w"}, None),
+    ({"MUJOCO_GL": "osmesa"}, "osmesa")])
+def test_commands_render_offscreen_with_egl_on_a_headless_linux_unless_told_otherwise(
+        monkeypatch, environ, expected):
+    from ornurse.cli import offscreen_gl
+
+    monkeypatch.setattr("sys.platform", "linux")
+    offscreen_gl(environ)
+    assert environ.get("MUJOCO_GL") == expected
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["bench", "streaming", "--folds", "0"], "argument --folds: expected a number >= 1"),
+    (["bench", "streaming", "--hours", "nan"], "argument --hours: expected a number > 0"),
+    (["bench", "objects_scaling", "--concentration", "0"], "expected a number > 0"),
+    (["bench", "figures", "--folds", "-1"], "expected a number >= 0"),
+    (["bench", "efficiency", "--max-requests", "-1"], "expected an integer >= 1"),
+    (["demo", "--requests", "0"], "expected an integer >= 1")])
+def test_out_of_range_experiment_options_are_parse_errors(argv, message, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv)
+    assert exit_info.value.code == 2 and message in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv", [["bench", "streaming", "--quick", "--folds", "2"],
+                                  ["bench", "figures", "--quick", "--presentations", "50"],
+                                  ["bench", "efficiency", "--quick", "--presentations", "50"],
+                                  ["demo", "--quick", "--requests", "2"]])
+def test_an_option_that_quick_sets_given_beside_it_is_an_error_not_ignored(argv, tmp_path,
+                                                                              capsys):
+    assert main(argv + ["--out", str(tmp_path)]) == 2
+    assert "and --quick: --quick sets" in capsys.readouterr().err

@@ -157,7 +157,7 @@ def test_events_only_check_names_overlaps_unknown_instruments_silent_subjects_an
     good = write_events_only(tmp_path / "good", ["A,1,0,5,give,knife", "A,1,5,9,give,clamp",
                                                   "B,1,0,5,give,clamp", "B,1,5,9,give,knife"])
     assert main(["corpus", "check", str(good), "--events-only"]) == 0
-    assert "(no signals.csv)" in capsys.readouterr().out
+    assert "(signals.csv not read: --events-only)" in capsys.readouterr().out
 
 
 def test_the_check_counts_give_events_that_name_no_instrument(tmp_path, capsys):

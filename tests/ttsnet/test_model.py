@@ -40,6 +40,15 @@ def test_learns_a_separable_toy_problem(fitted):
     assert f1_score(y, model.predict(X)) >= 0.9
 
 
+def test_the_corpus_give_and_keep_strings_make_give_the_positive_class_as_1_does(fitted):
+    model, X, y = fitted
+    named = TTSNetClassifier(**FAST).fit(X, np.where(y == 1, "give", "keep"))
+    assert named.classes_.tolist() == ["keep", "give"]  # classes_[1] is what is scored
+    for tau in (0.3, 1.0):
+        np.testing.assert_allclose(named.decision_function(X, tau), model.decision_function(X, tau))
+        assert (named.predict(X, tau) == "give").tolist() == (model.predict(X, tau) == 1).tolist()
+
+
 def test_predict_proba_rows_are_probabilities_for_the_paper_head():
     X, y = toy_events(20)
     model = TTSNetClassifier(**dict(FAST, **PAPER_PARAMS)).fit(X, y)
@@ -51,8 +60,10 @@ def test_a_thresholded_head_predicts_give_where_its_score_is_non_negative(fitted
     model, X, _ = fitted
     scores = model.decision_function(X, tau=0.3)
     assert np.array_equal(model.predict(X, tau=0.3), model.classes_[(scores >= 0).astype(int)])
-    with pytest.raises(ValueError, match="gives no probabilities"):
+    assert not hasattr(model, "predict_proba")  # so scikit-learn never asks for it
+    with pytest.raises(AttributeError, match="no attribute 'predict_proba'") as info:
         model.predict_proba(X)
+    assert "head 'nystroem' gives no probabilities" in str(info.value.__cause__)
 
 
 def test_inner_folds_choose_bins_and_networks_among_the_candidates():
@@ -165,7 +176,7 @@ def test_string_labels_are_returned_as_given():
     labels = np.where(y == 1, "give", "keep")
     model = TTSNetClassifier(**FAST).fit(X, labels)
     assert set(model.predict(X)) <= {"give", "keep"}
-    assert model.classes_.tolist() == ["give", "keep"]
+    assert model.classes_.tolist() == ["keep", "give"]  # give positive (classes_[1])
 
 
 def test_get_params_and_clone_round_trip():
@@ -358,3 +369,20 @@ def test_bad_parameters_are_rejected_at_fit(param, value, message):
     X, y = toy_events(10)
     with pytest.raises(ValueError, match=message):
         TTSNetClassifier(**dict(FAST, **{param: value})).fit(X, y)
+
+
+def test_inner_folds_whose_training_subjects_lack_a_class_are_a_clear_error():
+    X, y = toy_events(12)
+    groups = np.array(["A"] * 4 + ["B"] * 4 + ["C"] * 4)
+    y = y.copy()
+    y[groups == "C"] = 0  # only A gives: holding out A leaves B and C without a give event
+    y[groups == "B"] = 0
+    with pytest.raises(ValueError, match=r"holding out subjects \['A'\] leaves training "
+                                         r"subjects \['B', 'C'\] without any give event"):
+        TTSNetClassifier(**FAST).fit(X, y, groups=groups)
+
+
+def test_an_empty_list_of_training_fractions_is_a_clear_error():
+    X, y = toy_events(12)
+    with pytest.raises(ValueError, match="train_taus: at least one training fraction"):
+        TTSNetClassifier(**dict(FAST, train_taus=())).fit(X, y)

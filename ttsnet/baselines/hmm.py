@@ -49,7 +49,8 @@ from sklearn.model_selection import GroupShuffleSplit, ShuffleSplit
 from sklearn.utils._param_validation import Interval
 from sklearn.utils.validation import check_is_fitted
 
-from ttsnet.baselines.inputs import check_events, encode_labels, observed_prefixes
+from ttsnet.baselines.inputs import check_events, observed_prefixes
+from ttsnet.sklearn_api import encode_labels
 from ttsnet.sklearn_api import event_list_tags
 from ttsnet.hmm_logging import quiet_hmmlearn
 from ttsnet.report import jsonable

@@ -54,7 +54,8 @@ from sklearn.svm import SVC
 from sklearn.utils._param_validation import Interval
 from sklearn.utils.validation import check_is_fitted
 
-from ttsnet.baselines.inputs import check_events, encode_labels, observed_prefixes
+from ttsnet.baselines.inputs import check_events, observed_prefixes
+from ttsnet.sklearn_api import encode_labels
 from ttsnet.sklearn_api import event_list_tags
 from ttsnet.errors import InputError
 

@@ -26,7 +26,8 @@ from sklearn.ensemble import RandomForestClassifier
 from sklearn.utils._param_validation import Interval
 from sklearn.utils.validation import check_is_fitted
 
-from ttsnet.baselines.inputs import check_events, encode_labels, observed_prefixes
+from ttsnet.baselines.inputs import check_events, observed_prefixes
+from ttsnet.sklearn_api import encode_labels
 from ttsnet.encoding import prefix_length
 from ttsnet.heads import select_head, threshold_for
 from ttsnet.model import DEFAULT_TRAIN_TAUS, OBJECTIVE_TAUS

@@ -52,7 +52,8 @@ from sklearn.base import BaseEstimator, ClassifierMixin, _fit_context
 from sklearn.utils._param_validation import HasMethods, Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
 
-from ttsnet.baselines.inputs import check_events, encode_labels
+from ttsnet.baselines.inputs import check_events
+from ttsnet.sklearn_api import encode_labels
 from ttsnet.encoding import prefix_length
 from ttsnet.sklearn_api import event_list_tags
 from ttsnet.model import PARTIAL_MODES
