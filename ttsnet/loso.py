@@ -51,7 +51,10 @@ def _dask_backend(scheduler: str | None):
     import joblib
 
     if scheduler:
-        client = Client(scheduler)
+        try:
+            client = Client(scheduler)
+        except OSError as exc:  # distributed's connection timeout is an OSError
+            raise ConfigError(f"cannot reach the Dask scheduler {scheduler!r}: {exc}") from None
         cluster = None
     else:
         cluster = LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1",

@@ -61,13 +61,17 @@ def config_record(config) -> dict:
     return {k: list(v) if isinstance(v, tuple) else v for k, v in vars(config).items()}
 
 
+TIMER_RESOLUTION_S = 0.01  # below it a process-time reading is noise (and rounds to 0.0)
+
+
 def growth_exponent(sizes, seconds) -> float | None:
     """The least-squares slope of log(seconds) against log(sizes): 1 is linear growth; None
-    with fewer than two sizes."""
-    if len(sizes) < 2:
+    with fewer than two sizes, or when a time is below :data:`TIMER_RESOLUTION_S` (too fast to
+    time: a slope through it would be fitted to noise)."""
+    seconds = np.asarray(seconds, dtype=float)
+    if len(sizes) < 2 or seconds.min() < TIMER_RESOLUTION_S:
         return None
-    return float(np.polyfit(np.log(np.asarray(sizes, dtype=float)),
-                            np.log(np.maximum(np.asarray(seconds, dtype=float), 1e-9)), 1)[0])
+    return float(np.polyfit(np.log(np.asarray(sizes, dtype=float)), np.log(seconds), 1)[0])
 
 
 def write_json_and_markdown(results: dict, directory: Path, stem: str,

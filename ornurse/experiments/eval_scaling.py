@@ -80,7 +80,8 @@ def markdown(results: dict) -> str:
                      f"{r['seconds']:.1f} | {r['seconds_per_fold']:.1f} |")
     g = results["growth_exponent"]
     lines += ["", "Growth exponent of time per fold in training events per fold: "
-              + ("n/a (one size)" if g is None else f"{g:.2f}") + " (1 = linear)."]
+              + ("n/a (one size, or too fast to time)" if g is None else f"{g:.2f}")
+              + " (1 = linear)."]
     return "\n".join(lines) + "\n"
 
 

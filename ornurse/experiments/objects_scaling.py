@@ -112,7 +112,8 @@ def markdown(results: dict) -> str:
         lines.append(f"| {r['length']} | {r['requests']} | " + " | ".join(cells) + " |")
     g = results["growth_exponent"]
     lines += ["", "Growth exponent of CPU time in requests (1 = linear): " + ", ".join(
-        f"{n} " + ("n/a (one length)" if g[n] is None else f"{g[n]:.2f}") for n in methods) + "."]
+        f"{n} " + ("n/a (one length, or too fast to time)" if g[n] is None else f"{g[n]:.2f}")
+        for n in methods) + "."]
     return "\n".join(lines) + "\n"
 
 

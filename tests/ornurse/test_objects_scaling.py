@@ -36,3 +36,12 @@ def test_the_report_has_a_row_per_length_with_each_methods_cost_and_scores():
 def test_a_corpus_that_leave_one_subject_out_cannot_split_is_a_config_error():
     with pytest.raises(ConfigError, match="subjects >= 2"):
         markov_sequences(ObjectsScalingConfig(subjects=1), 10)
+
+
+def test_the_growth_exponent_is_the_log_log_slope_and_none_for_times_too_short_to_measure():
+    from ornurse.experiments.corpora import growth_exponent
+
+    assert growth_exponent([100, 200, 400], [1.0, 2.0, 4.0]) == pytest.approx(1.0)
+    assert growth_exponent([100, 200, 400], [1.0, 4.0, 16.0]) == pytest.approx(2.0)
+    assert growth_exponent([100, 200], [0.0, 0.3]) is None  # 0.0: below the timer's resolution
+    assert growth_exponent([100], [1.0]) is None

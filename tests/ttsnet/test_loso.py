@@ -55,6 +55,14 @@ def test_run_folds_rejects_an_unknown_backend_and_a_scheduler_without_dask():
         run_folds(_score, {"a": 1}, ["a"], 1, scheduler="tcp://127.0.0.1:1")
 
 
+def test_an_unreachable_dask_scheduler_is_one_clear_error():
+    dask = pytest.importorskip("dask")
+    pytest.importorskip("dask.distributed")
+    with dask.config.set({"distributed.comm.timeouts.connect": "1s"}):
+        with pytest.raises(ConfigError, match="cannot reach the Dask scheduler 'tcp://127.0.0.1:1'"):
+            run_folds(_score, {"a": 1}, ["a"], 1, backend="dask", scheduler="tcp://127.0.0.1:1")
+
+
 def test_every_project_error_is_an_ornurse_error_and_a_value_error():
     for cls in (ConfigError, InputError):
         assert issubclass(cls, OrnurseError) and issubclass(cls, ValueError)
