@@ -322,6 +322,8 @@ class CausalPreprocessor:
             raise InputError("CausalPreprocessor: ZNormalizer mode 'recording' looks at the whole "
                              "recording; use 'global' or 'causal' for streaming")
         self.n_features = int(self.filler.n_features_in_)
+        # found once here, not every frame: the step is on the streaming hot path
+        self._constant = np.flatnonzero(self.normalizer.constant_)
         self.reset()
 
     def reset(self) -> None:
@@ -350,5 +352,6 @@ class CausalPreprocessor:
             z = (x[0] - self.normalizer.mean_) / self.normalizer.scale_
         else:
             z = _running_z_kernel(x, self._prior, self._count, self._mean, self._m2, self._floor)[0]
-        z[self.normalizer.constant_] = 0.0
+        if self._constant.size:
+            z[self._constant] = 0.0
         return z
