@@ -10,8 +10,10 @@ import pytest
 from hmmlearn.hmm import CategoricalHMM
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy import sparse
 from sklearn.base import clone
 from sklearn.exceptions import NotFittedError
+from sklearn.svm import SVC
 
 from ornurse.cli import main
 from ttsnet.corpus import Corpus, Event
@@ -26,6 +28,7 @@ from ttsnet.next_instrument import (
     random_oversample,
     trigram_dataset,
 )
+from ttsnet.next_instrument.baselines import RowCountSVC, row_keys
 
 TOOLS = ["scalpel", "forceps", "scissors", "needle"]
 # One pass of a fixed procedure; every trigram of it determines the next instrument.
@@ -357,6 +360,41 @@ def test_an_svm_whose_training_fold_has_a_one_request_class_is_platt_scaled_on_i
     assert proba.shape == (11, len(TOOLS))
     np.testing.assert_allclose(proba.sum(axis=1), 1.0)
     assert [f["subject"] for f in result["methods"][method]["folds"]] == ["A", "B"]
+
+
+@pytest.mark.parametrize("kernel", ["linear", "rbf"])
+@pytest.mark.parametrize("as_sparse", [False, True])
+def test_a_row_count_svc_fits_each_distinct_row_once_with_the_same_decisions_as_an_svc(
+        kernel, as_sparse):
+    rng = np.random.default_rng(0)
+    distinct = rng.integers(0, 2, (30, 8)).astype(np.float64)
+    X = distinct[rng.integers(0, 30, 2000)]
+    y = (X[:, 0] + X[:, 3] + rng.random(2000) > 1.2).astype(int) + (X[:, 5] > 0)
+    fit_on = sparse.csr_array(X) if as_sparse else X
+    plain = SVC(kernel=kernel, C=10).fit(fit_on, y)
+    counted = RowCountSVC(kernel=kernel, C=10).fit(fit_on, y)
+    pairs = np.unique(np.column_stack([X, y]), axis=0).shape[0]
+    assert counted.shape_fit_[0] == pairs < 2000 / 10
+    query = sparse.csr_array(distinct) if as_sparse else distinct
+    np.testing.assert_array_equal(counted.predict(query), plain.predict(query))
+    # libsvm stops at a tolerance of 1e-3 on its optimality conditions, not at the optimum
+    np.testing.assert_allclose(counted.decision_function(query),
+                               plain.decision_function(query), atol=1e-2)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.lists(st.integers(-2, 2), min_size=4, max_size=4), min_size=1, max_size=12))
+def test_row_keys_of_a_sparse_matrix_are_equal_exactly_where_its_rows_are(rows):
+    dense = np.asarray(rows, dtype=np.float64)
+    # a COO matrix with every entry stored twice at half value, zeros included: the same rows
+    coo = sparse.coo_array((np.tile(dense.ravel() / 2, 2),
+                            (np.tile(np.repeat(np.arange(dense.shape[0]), 4), 2),
+                             np.tile(np.tile(np.arange(4), dense.shape[0]), 2))),
+                           shape=dense.shape)
+    _, expected = np.unique(dense, axis=0, return_inverse=True)
+    _, got = np.unique(row_keys(coo), axis=0, return_inverse=True)
+    same = expected.ravel()[:, None] == expected.ravel()[None, :]
+    np.testing.assert_array_equal(got.ravel()[:, None] == got.ravel()[None, :], same)
 
 
 def test_results_do_not_depend_on_the_number_of_jobs():

@@ -6,6 +6,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from scipy import sparse
 from sklearn.base import BaseEstimator, clone
 from sklearn.calibration import CalibratedClassifierCV
 from sklearn.ensemble import RandomForestClassifier
@@ -23,6 +24,52 @@ from ttsnet.next_instrument.sequences import ORDER, random_oversample, validate_
 BASELINES = ("naive_bayes", "linear_svm", "rbf_svm", "decision_tree", "random_forest")
 
 
+class RowCountSVC(SVC):
+    """:class:`~sklearn.svm.SVC` that hands libsvm each distinct (row, label) pair once,
+    weighted by how often it occurs.
+
+    The SVM's objective sums ``C * sample_weight * hinge`` over rows, so k copies of a row and
+    one row of weight k have the same optimum. A trigram observation takes few distinct values
+    and random over-sampling only repeats rows, so libsvm's cost (worse than quadratic in its
+    rows) follows the distinct pairs instead of the requests.
+    """
+
+    def fit(self, X, y, sample_weight=None) -> "RowCountSVC":
+        X = X if sparse.issparse(X) else np.asarray(X)
+        y = np.asarray(y)
+        if X.ndim != 2 or y.shape != (X.shape[0],):
+            raise InputError(f"RowCountSVC.fit: X must be 2-D with one label per row, got X "
+                             f"{X.shape} and y {y.shape}")
+        weight = (np.ones(y.size) if sample_weight is None
+                  else np.asarray(sample_weight, dtype=np.float64))
+        _, row = np.unique(row_keys(X), axis=0, return_inverse=True)
+        _, label = np.unique(y, return_inverse=True)
+        pair, first, inverse = np.unique(row.ravel() * (label.max() + 1) + label.ravel(),
+                                         return_index=True, return_inverse=True)
+        return super().fit(X[first], y[first], sample_weight=np.bincount(
+            inverse.ravel(), weights=weight, minlength=pair.size))
+
+
+def row_keys(X) -> np.ndarray:
+    """A dense array whose equal rows are exactly the equal rows of ``X`` (dense or sparse): a
+    sparse row becomes its sorted column indices then its values, padded with -1 and 0 to the
+    longest row, so a one-hot matrix costs its non-zeros, not its width."""
+    if not sparse.issparse(X):
+        return np.asarray(X)
+    X = sparse.csr_array(X, copy=True)
+    X.sum_duplicates()
+    X.eliminate_zeros()
+    nnz = np.diff(X.indptr)
+    width = int(nnz.max(initial=0))
+    rows = np.repeat(np.arange(X.shape[0]), nnz)
+    column = np.arange(X.nnz) - np.repeat(X.indptr[:-1], nnz)
+    keys = np.full((X.shape[0], 2 * width), -1.0)
+    keys[:, width:] = 0.0
+    keys[rows, column] = X.indices
+    keys[rows, width + column] = X.data
+    return keys
+
+
 def make_baseline(name: str, n_symbols: int, random_state: int
                   ) -> tuple[BaseEstimator, dict[str, list[Any]]]:
     """A fresh baseline on the trigram and its log-linear parameter grid, by name.
@@ -37,10 +84,12 @@ def make_baseline(name: str, n_symbols: int, random_state: int
     if name == "naive_bayes":
         return CategoricalNB(min_categories=n_symbols), {"alpha": list(np.logspace(-3, 1, 5))}
     if name == "linear_svm":
-        return one_hot(SVC(kernel="linear")), {"svc__C": list(np.logspace(-3, 2, 6))}
+        return one_hot(RowCountSVC(kernel="linear")), {
+            "rowcountsvc__C": list(np.logspace(-3, 2, 6))}
     if name == "rbf_svm":
-        return one_hot(SVC(kernel="rbf")), {"svc__C": list(np.logspace(-1, 3, 5)),
-                                             "svc__gamma": list(np.logspace(-2, 1, 4))}
+        return one_hot(RowCountSVC(kernel="rbf")), {
+            "rowcountsvc__C": list(np.logspace(-1, 3, 5)),
+            "rowcountsvc__gamma": list(np.logspace(-2, 1, 4))}
     if name == "decision_tree":
         return one_hot(DecisionTreeClassifier(random_state=random_state)), {
             "decisiontreeclassifier__max_depth": [2, 4, 8, 16, 32],
