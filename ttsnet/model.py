@@ -59,7 +59,7 @@ from ttsnet.heads import FUSIONS, GRIDS, HEADS, HeadChoice, head_builder, refit_
 from ttsnet.nhnf import AXES, NORMS, nhnf
 from ttsnet.quantize import PercentileQuantizer
 from ttsnet.report import jsonable
-from ttsnet.sklearn_api import encode_labels, event_list_tags
+from ttsnet.sklearn_api import encode_labels, event_list_tags, give_column, give_labels, positive_score
 from ttsnet.snn import STDP_RULES, SNNConfig, SpikeBatch, SpikingNetwork, STDPConfig
 
 PARTIAL_MODES = ("continue", "prefix")
@@ -415,8 +415,10 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
 
     def decision_function(self, X: Sequence[np.ndarray], tau: float = 1.0,
                           mode: str | None = None) -> np.ndarray:
-        """(n_events,) give score of the first ``tau`` of each event (see :meth:`decision_at`)."""
-        return self.decision_at(X, [tau], mode)[float(tau)]
+        """(n_events,) score of ``classes_[1]`` from the first ``tau`` of each event, as in
+        scikit-learn: the give score of :meth:`decision_at`, negated when ``classes_[1]`` is
+        keep (labels ``"give"`` / ``"keep"``)."""
+        return positive_score(self.classes_, self.decision_at(X, [tau], mode)[float(tau)])
 
     def _has_probabilities(self) -> bool:
         if self.head != "paper":
@@ -434,7 +436,8 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         check_is_fitted(self, "classifier_")
         X = check_events(X, self.n_features_in_, self.lead_in)
         d = self._head_descriptors(X, [float(tau)], self._mode(mode))[float(tau)]
-        return self.classifier_.predict_proba(self.scaler_.transform(d))
+        keep_give = self.classifier_.predict_proba(self.scaler_.transform(d))
+        return keep_give if give_column(self.classes_) == 1 else keep_give[:, ::-1]
 
     def predict_at_taus(self, X: Sequence[np.ndarray], taus: Sequence[float],
                         mode: str | None = None) -> dict[float, np.ndarray]:
@@ -443,12 +446,11 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
 
     def predict(self, X: Sequence[np.ndarray], tau: float = 1.0, mode: str | None = None) -> np.ndarray:
         """Predicted labels (in the encoding of ``y`` given to ``fit``)."""
-        return self._label(self.decision_function(X, tau, mode))
+        return self._label(self.decision_at(X, [tau], mode)[float(tau)])
 
     def _label(self, score: np.ndarray) -> np.ndarray:
         # paper head: argmax of Platt probabilities, a tie (p = 0.5) to class 0 as argmax does
-        give = score > 0 if self.head == "paper" else score >= 0
-        return self.classes_[give.astype(np.int64)]
+        return give_labels(self.classes_, score > 0 if self.head == "paper" else score >= 0)
 
     @property
     def _max_frames(self) -> int:
@@ -549,7 +551,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
             params["feature_specs"] = [filters.FeatureSpec(c, f) for c, f in params["feature_specs"]]
         model = cls(**params)
         model.n_features_in_ = int(meta["n_features_in"])
-        model.classes_ = np.asarray(meta["classes"])
+        model.classes_ = np.unique(meta["classes"])  # files before 2026-12-17 list give last
         model.feature_specs_ = [filters.FeatureSpec(c, f) for c, f in meta["feature_specs"]]
         with np.load(directory / "head.npz") as head:
             model.quantizer_ = PercentileQuantizer(model.n_levels)

@@ -75,17 +75,35 @@ def _check_nan(a: np.ndarray, allow_nan: bool, where: str) -> None:
 
 
 def encode_labels(y, n_events: int) -> tuple[np.ndarray, np.ndarray]:
-    """``(classes, y encoded as 0/1)`` for a turn-taking classifier: exactly two classes, one
-    label per event. ``classes[1]`` is the positive class, the one ``decision_function`` scores
-    (as in scikit-learn's binary estimators): give, whether the labels are 0 = keep / 1 = give
-    or the corpus's own ``"keep"`` / ``"give"`` (which sorted order would put the other way
-    round); of any other pair, the later in sorted order."""
+    """``(classes_, y as 0 = keep / 1 = give)`` for a turn-taking classifier: exactly two
+    classes, one label per event. ``classes_`` is sorted, as scikit-learn's scorers assume
+    (``np.unique(y)``); which of the two is give is :func:`give_column`."""
     y = np.asarray(y)
     if y.shape != (n_events,):
         raise InputError(f"y must hold one label per event ({n_events}), got shape {y.shape}")
-    classes = np.unique(y)
+    try:
+        classes = np.unique(y)
+    except TypeError as error:  # e.g. None beside strings: no order
+        raise InputError(f"y must hold labels of one comparable type, got {error}") from None
     if classes.size != 2:
         raise InputError(f"training needs exactly two classes (keep and give), got {classes.tolist()}")
-    if set(classes.tolist()) == {"give", "keep"}:
-        classes = classes[::-1]
-    return classes, (y == classes[1]).astype(np.int64)
+    return classes, (y == classes[give_column(classes)]).astype(np.int64)
+
+
+def give_column(classes: np.ndarray) -> int:
+    """Where the give class sits in the sorted ``classes_``: ``"give"`` of the corpus's own
+    ``"give"`` / ``"keep"`` (column 0), else the later label (1 of 0 / 1)."""
+    names = classes.tolist()
+    return names.index("give") if set(names) == {"give", "keep"} else 1
+
+
+def give_labels(classes: np.ndarray, give: np.ndarray) -> np.ndarray:
+    """The labels of ``classes`` for a boolean give decision per event."""
+    column = give_column(classes)
+    return classes[np.where(give, column, 1 - column)]
+
+
+def positive_score(classes: np.ndarray, give_score: np.ndarray) -> np.ndarray:
+    """``decision_function``'s value from a give score: scikit-learn scores ``classes_[1]``,
+    which is keep for ``"give"`` / ``"keep"`` labels, so there the sign flips."""
+    return give_score if give_column(classes) == 1 else -give_score

@@ -23,6 +23,7 @@ from ttsnet.corpus import Corpus, Event
 from ttsnet.model import PAPER_PARAMS, TTSNetClassifier
 from ttsnet.preprocess import CausalPreprocessor, make_preprocessor
 from ttsnet.errors import ConfigError, InputError
+from ttsnet.sklearn_api import give_column
 
 
 @dataclass(frozen=True)
@@ -74,10 +75,7 @@ class StreamingPredictor:
         if self.channels is not None and len(self.channels) != self.n_channels:
             raise InputError(f"channels names {len(self.channels)} channels, the model reads "
                              f"{self.n_channels}")
-        give = [k for k, c in enumerate(model.classes_.tolist()) if c in (1, "give")]
-        if len(give) != 1:
-            raise InputError(f"model classes {model.classes_.tolist()} have no give class (1 or 'give')")
-        self._give = give[0]
+        self._give = give_column(model.classes_)  # predict_proba's give column
         self._buffer = np.zeros((config.window, self.n_channels))
         self.reset()
 

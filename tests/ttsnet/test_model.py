@@ -40,12 +40,14 @@ def test_learns_a_separable_toy_problem(fitted):
     assert f1_score(y, model.predict(X)) >= 0.9
 
 
-def test_the_corpus_give_and_keep_strings_make_give_the_positive_class_as_1_does(fitted):
+def test_the_corpus_give_and_keep_strings_train_give_as_1_does(fitted):
     model, X, y = fitted
     named = TTSNetClassifier(**FAST).fit(X, np.where(y == 1, "give", "keep"))
-    assert named.classes_.tolist() == ["keep", "give"]  # classes_[1] is what is scored
+    assert named.classes_.tolist() == ["give", "keep"]
     for tau in (0.3, 1.0):
-        np.testing.assert_allclose(named.decision_function(X, tau), model.decision_function(X, tau))
+        np.testing.assert_allclose(named.decision_at(X, [tau])[tau], model.decision_at(X, [tau])[tau])
+        # scikit-learn's decision_function scores classes_[1], here keep
+        np.testing.assert_allclose(named.decision_function(X, tau), -model.decision_function(X, tau))
         assert (named.predict(X, tau) == "give").tolist() == (model.predict(X, tau) == 1).tolist()
 
 
@@ -54,6 +56,15 @@ def test_predict_proba_rows_are_probabilities_for_the_paper_head():
     model = TTSNetClassifier(**dict(FAST, **PAPER_PARAMS)).fit(X, y)
     p = model.predict_proba(X[:5])
     assert p.shape == (5, 2) and np.allclose(p.sum(axis=1), 1.0)
+
+
+def test_predict_proba_columns_follow_classes_whatever_the_labels():
+    X, y = toy_events(20)
+    params = dict(FAST, **PAPER_PARAMS)
+    numeric = TTSNetClassifier(**params).fit(X, y).predict_proba(X)
+    named = TTSNetClassifier(**params).fit(X, np.where(y == 1, "give", "keep"))
+    np.testing.assert_allclose(named.predict_proba(X), numeric[:, ::-1])  # give, keep
+    assert named.classes_[named.predict_proba(X).argmax(axis=1)].tolist() == named.predict(X).tolist()
 
 
 def test_a_thresholded_head_predicts_give_where_its_score_is_non_negative(fitted):
@@ -176,7 +187,7 @@ def test_string_labels_are_returned_as_given():
     labels = np.where(y == 1, "give", "keep")
     model = TTSNetClassifier(**FAST).fit(X, labels)
     assert set(model.predict(X)) <= {"give", "keep"}
-    assert model.classes_.tolist() == ["keep", "give"]  # give positive (classes_[1])
+    assert model.classes_.tolist() == ["give", "keep"]
 
 
 def test_get_params_and_clone_round_trip():

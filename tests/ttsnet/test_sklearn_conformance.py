@@ -10,6 +10,7 @@ them directly, and the fitted-state contract is pinned down on real event lists.
 import numpy as np
 import pytest
 from sklearn.exceptions import NotFittedError
+from sklearn.metrics import get_scorer
 from sklearn.utils import estimator_checks as ec
 from sklearn.utils._param_validation import InvalidParameterError
 from sklearn.utils.estimator_checks import parametrize_with_checks
@@ -124,3 +125,19 @@ def test_a_bad_parameter_is_named_in_the_error():
     X, y = _events()
     with pytest.raises(InvalidParameterError, match="'n_bins' parameter of TTSNetClassifier"):
         TTSNetClassifier(n_bins=0).fit(X, y)
+
+
+@pytest.mark.parametrize("estimator", _classifiers(), ids=lambda e: type(e).__name__)
+def test_give_and_keep_labels_keep_classes_sorted_and_score_classes_1_as_scikit_learn_does(
+        estimator, fitted_ttsnet):
+    X, y = _events()
+    if isinstance(estimator, SNNPNGClassifier):
+        estimator.set_params(snn_model=fitted_ttsnet)
+    numeric = estimator.fit(X, y)
+    score, predicted = numeric.decision_function(X, tau=0.5), numeric.predict(X, tau=0.5)
+    auc = get_scorer("roc_auc")(numeric, X, y)
+    named = estimator.fit(X, np.where(y == 1, "give", "keep"))
+    assert named.classes_.tolist() == ["give", "keep"]  # np.unique order: classes_[1] is keep
+    np.testing.assert_allclose(named.decision_function(X, tau=0.5), -score)
+    assert named.predict(X, tau=0.5).tolist() == np.where(predicted == 1, "give", "keep").tolist()
+    assert get_scorer("roc_auc")(named, X, np.where(y == 1, "give", "keep")) == pytest.approx(auc)

@@ -50,7 +50,7 @@ from sklearn.utils._param_validation import Interval
 from sklearn.utils.validation import check_is_fitted
 
 from ttsnet.baselines.inputs import check_events, observed_prefixes
-from ttsnet.sklearn_api import encode_labels
+from ttsnet.sklearn_api import encode_labels, give_labels, positive_score
 from ttsnet.sklearn_api import event_list_tags
 from ttsnet.hmm_logging import quiet_hmmlearn
 from ttsnet.report import jsonable
@@ -228,7 +228,8 @@ class HMMTurnClassifier(ClassifierMixin, BaseEstimator):
             if not fit_events or not valid_events:
                 # the split left this class on one side only: fit and judge on all its events
                 fit_events = valid_events = [x for x, label in zip(X, y) if label == c]
-            model, report = self._best_restart(fit_events, valid_events, rng, _plain(self.classes_[c]))
+            label = _plain(give_labels(self.classes_, c == 1))
+            model, report = self._best_restart(fit_events, valid_events, rng, label)
             self.models_.append(model)
             self.convergence_.append(report)
         return self
@@ -245,9 +246,14 @@ class HMMTurnClassifier(ClassifierMixin, BaseEstimator):
         return np.array([[model.score(x) for model in self.models_] for x in X])
 
     def predict(self, X: Sequence[np.ndarray], tau: float = 1.0) -> np.ndarray:
-        """Class of the larger prefix log-likelihood, eq. (12); a tie goes to ``classes_[0]``."""
+        """Class of the larger prefix log-likelihood, eq. (12); a tie goes to keep."""
         ll = self.log_likelihoods(X, tau)
-        return self.classes_[(ll[:, 1] > ll[:, 0]).astype(np.int64)]
+        return give_labels(self.classes_, ll[:, 1] > ll[:, 0])
+
+    def decision_function(self, X: Sequence[np.ndarray], tau: float = 1.0) -> np.ndarray:
+        """Score of ``classes_[1]`` from the first ``tau`` of each event: the give score of
+        :meth:`scores_at`, negated when ``classes_[1]`` is keep (labels "give" / "keep")."""
+        return positive_score(self.classes_, self.scores_at(X, tau))
 
     def predict_at(self, events: Sequence[np.ndarray], tau: float) -> np.ndarray:
         """The evaluation protocol's entry point: :meth:`predict` on the first ``tau``."""

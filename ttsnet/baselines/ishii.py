@@ -55,7 +55,7 @@ from sklearn.utils._param_validation import Interval
 from sklearn.utils.validation import check_is_fitted
 
 from ttsnet.baselines.inputs import check_events, observed_prefixes
-from ttsnet.sklearn_api import encode_labels
+from ttsnet.sklearn_api import encode_labels, give_labels, positive_score
 from ttsnet.sklearn_api import event_list_tags
 from ttsnet.errors import InputError
 
@@ -162,7 +162,13 @@ class IshiiClassifier(ClassifierMixin, BaseEstimator):
     def predict(self, X: Sequence[np.ndarray], tau: float = 1.0) -> np.ndarray:
         """Predicted labels from the first ``tau`` of each event (trained on full events)."""
         check_is_fitted(self, "svm_")
-        return self.classes_[self.svm_.predict(self.scaler_.transform(self.features(X, tau)))]
+        return give_labels(self.classes_,
+                           self.svm_.predict(self.scaler_.transform(self.features(X, tau))) == 1)
+
+    def decision_function(self, X: Sequence[np.ndarray], tau: float = 1.0) -> np.ndarray:
+        """Score of ``classes_[1]`` from the first ``tau`` of each event: the SVM's give
+        decision value, negated when ``classes_[1]`` is keep (labels "give" / "keep")."""
+        return positive_score(self.classes_, self.scores_at(X, tau))
 
     def predict_at(self, events: Sequence[np.ndarray], tau: float) -> np.ndarray:
         """The evaluation protocol's entry point: :meth:`predict` on the first ``tau``."""

@@ -27,7 +27,7 @@ from sklearn.utils._param_validation import Interval
 from sklearn.utils.validation import check_is_fitted
 
 from ttsnet.baselines.inputs import check_events, observed_prefixes
-from ttsnet.sklearn_api import encode_labels
+from ttsnet.sklearn_api import encode_labels, give_labels, positive_score
 from ttsnet.encoding import prefix_length
 from ttsnet.heads import select_head, threshold_for
 from ttsnet.model import DEFAULT_TRAIN_TAUS, OBJECTIVE_TAUS
@@ -109,24 +109,26 @@ class RFStatsClassifier(ClassifierMixin, BaseEstimator):
         return np.stack([summary_statistics(x).ravel() for x in observed_prefixes(X, tau)])
 
     def decision_function(self, X: Sequence[np.ndarray], tau: float = 1.0) -> np.ndarray:
-        """Give score of the first ``tau`` of each event: p(give) minus the tau's threshold."""
-        check_is_fitted(self, "forest_")
-        X = check_events(X, self.n_features_in_)
-        tau = float(tau)
-        return self.forest_.score(self._features(X, tau), tau) - threshold_for(self.choice_.thresholds, tau)
+        """Score of ``classes_[1]`` from the first ``tau`` of each event: the give score of
+        :meth:`scores_at`, negated when ``classes_[1]`` is keep (labels "give" / "keep")."""
+        return positive_score(self.classes_, self.scores_at(X, tau))
 
     def predict(self, X: Sequence[np.ndarray], tau: float = 1.0) -> np.ndarray:
         """Give iff the score reaches the threshold chosen on the inner folds."""
-        give = self.decision_function(X, tau) >= 0
-        return self.classes_[give.astype(np.int64)]
+        give = self.scores_at(X, tau) >= 0  # checks the fit first
+        return give_labels(self.classes_, give)
 
     def predict_at(self, events: Sequence[np.ndarray], tau: float) -> np.ndarray:
         """The evaluation protocol's entry point: :meth:`predict` on the first ``tau``."""
         return self.predict(events, tau)
 
     def scores_at(self, events: Sequence[np.ndarray], tau: float) -> np.ndarray:
-        """The evaluation protocol's ranking score (for ROC AUC)."""
-        return self.decision_function(events, tau)
+        """Give score of the first ``tau`` of each event (the evaluation protocol's ranking, for
+        ROC AUC): p(give) minus the tau's threshold."""
+        check_is_fitted(self, "forest_")
+        X = check_events(events, self.n_features_in_)
+        tau = float(tau)
+        return self.forest_.score(self._features(X, tau), tau) - threshold_for(self.choice_.thresholds, tau)
 
     def fit_report(self) -> dict:
         check_is_fitted(self, "forest_")

@@ -21,7 +21,7 @@ matching on the raw firing patterns:
   the M networks of the group (each network sees one feature; the mean gives every feature the
   same weight, as NHNF concatenation does for TTSNet). The paper writes eq. (15) as an argmin,
   but S is a similarity, so the closer class is the one of *larger* mean similarity: we take
-  the argmax (argmin would pick the farther class). A tie goes to ``classes_[0]`` (keep).
+  the argmax (argmin would pick the farther class). A tie goes to keep.
 
 Early prediction uses one of the SNN group's partial-observation modes (``partial_mode``, see
 :mod:`ttsnet.model`). The default here is "prefix": the group sequence observed so far, i.e. the
@@ -53,7 +53,7 @@ from sklearn.utils._param_validation import HasMethods, Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
 
 from ttsnet.baselines.inputs import check_events
-from ttsnet.sklearn_api import encode_labels
+from ttsnet.sklearn_api import encode_labels, give_labels, positive_score
 from ttsnet.encoding import prefix_length
 from ttsnet.sklearn_api import event_list_tags
 from ttsnet.model import PARTIAL_MODES
@@ -349,9 +349,16 @@ class SNNPNGClassifier(ClassifierMixin, BaseEstimator):
         return self.predict_at_taus(X, (tau,))[0]
 
     def predict_at_taus(self, X: Sequence[np.ndarray], taus: Sequence[float]) -> np.ndarray:
-        """(n_taus x n_events) :meth:`predict` for several fractions; a tie goes to ``classes_[0]``."""
+        """(n_taus x n_events) :meth:`predict` for several fractions; a tie goes to keep."""
         s = self.similarities_at(X, taus)
-        return self.classes_[(s[..., 1] > s[..., 0]).astype(np.int64)]
+        return give_labels(self.classes_, s[..., 1] > s[..., 0])
+
+    def decision_function(self, X: Sequence[np.ndarray], tau: float = 1.0) -> np.ndarray:
+        """Score of ``classes_[1]`` from the first ``tau`` of each event: mean similarity to
+        the give templates minus that to the keep ones, negated when ``classes_[1]`` is keep
+        (labels "give" / "keep")."""
+        s = self.similarities_at(X, (tau,))[0]
+        return positive_score(self.classes_, s[:, 1] - s[:, 0])
 
     def _sequences(self, X: list[np.ndarray], taus: Sequence[float]) -> list[list[GroupSequences]]:
         """Group sequences per tau and network (a list over taus of a list over networks)."""
@@ -393,7 +400,7 @@ class SNNPNGMethod:
 
     def predict_at(self, events: Sequence[np.ndarray], tau: float) -> np.ndarray:
         s = self._at(events, tau)
-        return self.model.classes_[(s[:, 1] > s[:, 0]).astype(np.int64)]
+        return give_labels(self.model.classes_, s[:, 1] > s[:, 0])
 
     def scores_at(self, events: Sequence[np.ndarray], tau: float) -> np.ndarray:
         """Give score: mean similarity to the give templates minus that to the keep ones."""
