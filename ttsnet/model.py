@@ -623,10 +623,19 @@ def check_events(X, n_channels: int | None, lead_in: int = 0) -> list[np.ndarray
         raise InputError("X holds no events")
     events = []
     for k, x in enumerate(X):
-        x = np.asarray(x, dtype=np.float64)
-        if x.ndim != 2 or x.shape[0] <= lead_in:
-            raise InputError(f"event {k}: expected a non-empty (frames x channels) array"
-                             f"{f' after {lead_in} lead-in frames' if lead_in else ''}, got shape {x.shape}")
+        try:
+            x = np.asarray(x)
+            real = not np.iscomplexobj(x)
+            x = x.astype(np.float64) if real else x
+        except (TypeError, ValueError) as error:  # ragged rows, text
+            raise InputError(f"event {k}: expected a (frames x channels) array of numbers, "
+                             f"{error}") from None
+        if not real:
+            raise InputError(f"event {k}: complex values are not supported (expected real numbers)")
+        if x.ndim != 2 or x.shape[0] <= lead_in or x.shape[1] == 0:
+            raise InputError(f"event {k}: expected a non-empty (frames x channels) array with at "
+                             f"least one channel{f' after {lead_in} lead-in frames' if lead_in else ''}"
+                             f", got shape {x.shape}")
         if not np.all(np.isfinite(x)):
             raise InputError(f"event {k}: contains NaN or infinite values; preprocess (fill dropouts) first")
         expected = n_channels if n_channels is not None else events[0].shape[1] if events else x.shape[1]

@@ -349,8 +349,12 @@ def test_wrong_channel_count_between_fit_and_predict(fitted):
 @pytest.mark.parametrize("bad,message", [
     ([np.zeros((0, 3))], "event 0: expected a non-empty"),
     ([np.full((5, 3), np.nan)], "event 0: contains NaN"),
+    ([np.zeros((5, 3)), np.ones((5, 3)) + 2j], "event 1: complex values are not supported"),
+    ([np.zeros((12, 0))], r"event 0: .* at least one channel, got shape \(12, 0\)"),
+    ([np.array([[1.0, "n/a", 2.0]], dtype=object)], "event 0: .* of numbers, could not convert"),
+    ([[[1.0, 2.0, 3.0], [4.0]]], "event 0: .* of numbers"),
 ])
-def test_bad_events_are_rejected(fitted, bad, message):
+def test_bad_events_are_rejected_with_the_event_named(fitted, bad, message):
     model, _, _ = fitted
     with pytest.raises(ValueError, match=message):
         model.predict(bad)

@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 from ttsnet.corpus import Event, requests_corpus
 from ttsnet.next_instrument import (
     COUNTS,
+    FeatureModel,
     NextInstrumentPredictor,
     NgramConfig,
     NgramModel,
@@ -22,11 +23,13 @@ from ttsnet.next_instrument import (
     commit_rate,
     evaluate_next_instrument,
     expected_calibration_error,
+    fit_robot,
     log_loss,
     reliability_table,
     select_ngram,
     top_k_accuracy,
 )
+from ttsnet.next_instrument.sequences import request_ids
 
 TOOLS = ["scalpel", "forceps", "scissors", "needle"]
 
@@ -106,6 +109,39 @@ def test_bad_ngram_settings_are_value_errors_naming_the_field():
         NgramModel(3, 2).fit([[1, 4]])
 
 
+@pytest.mark.parametrize("bad,message", [
+    ([1, 2, 9], r"history ids must lie in 1..4, got 1..9"),
+    ([1, 2.7], r"history ids must be whole numbers .* such as \[1.0, 2.7\]"),
+    ([True, True], r"whole numbers"), (["1", "2"], r"whole numbers"), ([[1, 2]], r"flat sequence")])
+def test_a_history_of_bad_ids_is_an_error_not_another_context(bad, message):
+    model = NgramModel(4, 3).fit([[1, 2, 3, 1, 2, 3, 1, 2], [2, 3, 1, 2, 3]])
+    with pytest.raises(ValueError, match=message):
+        model.proba(bad, NgramConfig())
+
+
+def test_training_ids_that_are_not_whole_numbers_are_an_error_not_truncated():
+    with pytest.raises(ValueError, match="request ids must be whole numbers"):
+        NgramModel(4, 1).fit([[1.7, 2.2, 3.9]])
+    with pytest.raises(ValueError, match="request ids must be whole numbers"):
+        FeatureModel(4).fit([[1.7, 2.2, 3.9]])
+    with pytest.raises(ValueError, match=r"request ids must lie in 1..3, got 1..5"):
+        fit_robot({("a", 1): [1, 5], ("b", 1): [2, 1]}, 3)
+    assert NgramModel(4, 1).fit([[1.0, 2.0]]).counts[0][()].tolist() == [1, 1, 0, 0]
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.lists(st.one_of(st.integers(-3, 8), st.floats(allow_nan=True, allow_infinity=True)),
+                max_size=6))
+def test_request_ids_accepts_exactly_whole_numbers_in_range(ids):
+    valid = all(float(i).is_integer() and 1 <= i <= 5 for i in ids if np.isfinite(i)) \
+        and all(np.isfinite(i) for i in ids)
+    if valid:
+        assert request_ids(ids, 5).tolist() == [int(i) for i in ids]
+    else:
+        with pytest.raises(ValueError, match="request ids"):
+            request_ids(ids, 5)
+
+
 # ------------------------------------------------------------------------------- selection
 
 def grammar_trials(n_subjects=4, n_trials=4, seed=0):
@@ -160,6 +196,27 @@ def test_an_unseen_history_and_a_never_requested_instrument_keep_finite_probabil
     assert 0 < predictor.probabilities(["scalpel"])["retractor"] < 0.1
 
 
+def test_the_robot_keeps_an_n_gram_share_so_a_never_requested_instrument_stays_possible():
+    # on these trials the feature regression alone has the least inner log loss; it knows
+    # only the instruments requested in training and gives "spare clamp" exactly 0
+    names = ["scalpel", "forceps", "scissors", "retractor", "needle", "spare clamp"]
+    ids = {("S0", 0): [1, 2, 3, 1, 4, 3, 2, 3, 4, 1, 5, 2], ("S0", 1): [1, 2, 3, 1, 4, 2, 2, 5, 4, 1, 5, 2],
+           ("S0", 2): [1, 2, 3, 5, 4, 5, 2, 4, 4, 4, 5, 2], ("S1", 0): [1, 1, 3, 1, 4, 5, 2, 4, 1, 1, 5, 2],
+           ("S1", 1): [3, 2, 3, 1, 4, 5, 2, 2, 4, 1, 5, 2], ("S1", 2): [1, 2, 3, 5, 4, 5, 3, 3, 4, 4, 5, 2],
+           ("S2", 0): [1, 2, 3, 1, 4, 5, 2, 3, 4, 1, 5, 2], ("S2", 1): [1, 2, 3, 3, 4, 5, 2, 2, 5, 5, 5, 2],
+           ("S2", 2): [1, 5, 3, 1, 4, 5, 2, 3, 4, 1, 5, 2], ("S3", 0): [1, 3, 3, 2, 4, 5, 2, 3, 4, 1, 5, 2],
+           ("S3", 1): [1, 2, 3, 1, 3, 5, 2, 2, 4, 1, 5, 2], ("S3", 2): [1, 2, 2, 1, 4, 5, 2, 3, 4, 1, 5, 1]}
+    predictor = NextInstrumentPredictor.from_corpus(requests_corpus(
+        {key: [names[i - 1] for i in trial] for key, trial in ids.items()}, names))
+    assert 0 < predictor.model.chosen()["ngram_weight"] < 1  # the regression is mixed in
+    assert predictor.probabilities(["scalpel", "forceps", "scissors"])["spare clamp"] > 1e-4
+
+
+def test_a_very_low_temperature_sharpens_to_the_largest_entry_without_nan():
+    model = NgramModel(3, 1).fit([[1, 2], [1, 2], [1, 3]])
+    assert model.proba([1], NgramConfig(context=1, temperature=1e-4)).tolist() == [0.0, 1.0, 0.0]
+
+
 def test_a_saved_robot_predictor_loads_with_the_same_probabilities(robot, tmp_path):
     loaded = NextInstrumentPredictor.load(robot.save(tmp_path / "robot"))
     assert loaded.method == "robot" and loaded.config == robot.config
@@ -206,6 +263,24 @@ def test_scores_of_a_hand_computed_example():
     assert [(r["lo"], r["n"]) for r in table if r["n"]] == [(0.6, 1), (0.7, 1)]
     assert expected_calibration_error(proba, y) == pytest.approx((0.6 + 0.3) / 2)
     assert commit_rate(proba, y, 0.65) == {"threshold": 0.65, "coverage": 0.5, "accuracy": 1.0}
+
+
+GOOD = np.array([[0.7, 0.2, 0.1], [0.3, 0.6, 0.1]])
+
+
+@pytest.mark.parametrize("score,args,message", [
+    (expected_calibration_error, (np.vstack([GOOD, [np.nan] * 3]), [1, 3, 2]), "proba row 2 is not"),
+    (expected_calibration_error, (GOOD * 10, [1, 3]), "proba row 0 is not a probability"),
+    (log_loss, (GOOD - 0.2, [1, 3]), "proba row 0"),
+    (log_loss, (GOOD, [1.9, 3]), "y .* whole numbers"),
+    (log_loss, (GOOD, ["a", "b"]), "y .* whole numbers"),
+    (log_loss, (GOOD, [1, 4]), r"y .* must lie in 1..3"),
+    (top_k_accuracy, (GOOD, [1, 3], 0), "k must be an integer >= 1"),
+    (reliability_table, (GOOD, [1, 3], 0), "n_bins must be an integer >= 1"),
+    (commit_rate, (GOOD, [1, 3], 1.5), r"threshold must be a probability in \[0, 1\]")])
+def test_scores_reject_what_is_not_a_forecast_or_a_request(score, args, message):
+    with pytest.raises(ValueError, match=message):
+        score(*args)
 
 
 def test_a_calibrated_forecaster_has_an_ece_near_zero():

@@ -30,6 +30,7 @@ from threadpoolctl import threadpool_limits
 
 from ttsnet.errors import InputError
 from ttsnet.next_instrument.ngram import RUN_CAP
+from ttsnet.next_instrument.sequences import request_ids
 
 RECENT = 3  # last requests one-hot encoded (the Table 3 trigram, section V.D)
 COUNT_CAP = 4  # counts so far above this count as this many
@@ -51,6 +52,7 @@ def trial_features(ids: Sequence[int], n_instruments: int, position: int | None 
     only the last of those rows, (1, d), at a cost that stays linear in ``len(ids)`` (the robot
     asks this once per request during a trial)."""
     V = n_instruments
+    ids = request_ids(ids, V)
     n_rows = len(ids) + bool(final)
     out = np.zeros((1 if last_only else n_rows, n_features(V)))
     counts = np.zeros(V, dtype=np.int64)
@@ -105,10 +107,7 @@ class FeatureModel:
         trials = [list(ids) for ids in trials if len(ids)]
         if not trials:
             raise InputError("FeatureModel.fit needs at least one request")
-        y = np.concatenate([np.asarray(ids, dtype=np.int64) for ids in trials])
-        if y.min() < 1 or y.max() > self.n_instruments:
-            raise InputError(f"request ids must lie in 1..{self.n_instruments}, got "
-                             f"{y.min()}..{y.max()}")
+        y = np.concatenate([request_ids(ids, self.n_instruments) for ids in trials])
         return self.fit_features(np.vstack([trial_features(ids, self.n_instruments)
                                             for ids in trials]), y)
 

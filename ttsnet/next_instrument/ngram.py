@@ -30,6 +30,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from ttsnet.errors import InputError
+from ttsnet.next_instrument.sequences import request_ids
 
 SMOOTHINGS = ("witten_bell", "kneser_ney", "backoff")
 RUN_CAP = 8  # run lengths above this count as this many
@@ -91,9 +92,7 @@ class NgramModel:
         """Count every request of every trial (``trials``: id sequences, 1..V)."""
         V, K = self.n_instruments, self.max_context
         for ids in trials:
-            ids = [int(i) for i in ids]
-            if ids and (min(ids) < 1 or max(ids) > V):
-                raise InputError(f"request ids must lie in 1..{V}, got {min(ids)}..{max(ids)}")
+            ids = request_ids(ids, V).tolist()
             padded = [0] * K + ids
             run = 0
             for t in range(len(ids)):
@@ -142,6 +141,7 @@ class NgramModel:
             return np.concatenate([self.proba_histories(histories[a:a + CHUNK], configs)
                                    for a in range(0, len(histories), CHUNK)], axis=1)
         V, n = self.n_instruments, len(histories)
+        request_ids([i for history in histories for i in history], V, "history ids")
         K = max((c.context for c in configs), default=0)
         with_runs = sorted({c.context for c in configs if c.run_length})
         # per level k: raw counts, continuation counts, whether the context was seen (a row
@@ -222,8 +222,13 @@ def _smooth(levels: list[tuple[np.ndarray, np.ndarray, np.ndarray]], config: Ngr
 
 
 def temper(proba: np.ndarray, temperature: float) -> np.ndarray:
-    """Rows of ``proba`` raised to 1/``temperature`` and renormalised."""
-    p = proba if temperature == 1.0 else proba ** (1.0 / temperature)
+    """Rows of ``proba`` raised to 1/``temperature`` and renormalised (in log space, so a low
+    temperature sharpens a row towards its largest entry instead of underflowing to 0 / 0)."""
+    if temperature == 1.0:
+        return proba / proba.sum(axis=-1, keepdims=True)
+    with np.errstate(divide="ignore"):  # a zero stays zero
+        log_p = np.log(proba) / temperature
+    p = np.exp(log_p - log_p.max(axis=-1, keepdims=True))
     return p / p.sum(axis=-1, keepdims=True)
 
 

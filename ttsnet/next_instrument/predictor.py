@@ -53,7 +53,9 @@ TEMPERATURES = tuple(float(t) for t in np.geomspace(0.5, 2.0, 13))  # includes 1
 
 
 FEATURE_C = (1.0, 10.0)  # inverse L2 strengths of the feature regression tried on inner folds
-WEIGHTS = tuple(float(w) for w in np.linspace(0.0, 1.0, 11))  # n-gram share in the mixture
+# n-gram share in the mixture; never 0: the n-gram alone gives every instrument, even one never
+# requested in training, a positive probability (the regression knows only the requested ones)
+WEIGHTS = tuple(float(w) for w in np.linspace(0.1, 1.0, 10))
 
 
 def _inner_fold(data, held_out: str, config) -> tuple[np.ndarray, list, list]:
@@ -131,8 +133,8 @@ class RobotModel:
 
     def __init__(self, ngram: NgramModel, config: NgramConfig,
                  features: FeatureModel | None = None, weight: float = 1.0):
-        if not 0.0 <= weight <= 1.0 or (features is None and weight != 1.0):
-            raise InputError(f"RobotModel weight must lie in [0, 1] (1 without a feature "
+        if not 0.0 < weight <= 1.0 or (features is None and weight != 1.0):
+            raise InputError(f"RobotModel weight must lie in (0, 1] (1 without a feature "
                              f"model), got {weight!r}")
         if features is not None and features.n_instruments != ngram.n_instruments:
             raise InputError(f"the feature model knows {features.n_instruments} instruments, "

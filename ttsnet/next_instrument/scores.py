@@ -13,10 +13,12 @@ import numpy as np
 from sklearn.metrics import f1_score
 
 from ttsnet.errors import InputError
+from ttsnet.next_instrument.sequences import request_ids
 
 LOG_LOSS_FLOOR = 1e-15  # a probability of 0 for the request counts as this (as sklearn clips)
 N_BINS = 10  # reliability bins of equal width over the top-1 probability
 COMMIT_P = 0.9  # the policy commits to a staged instrument above this probability (issue 12)
+ROW_SUM_TOLERANCE = 1e-6  # a row of proba may miss 1 by this (round-off of the models' sums)
 
 
 def median_mad(values: Sequence[float]) -> tuple[float, float]:
@@ -29,18 +31,32 @@ def median_mad(values: Sequence[float]) -> tuple[float, float]:
 
 
 def _check(proba: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    proba, y = np.asarray(proba, dtype=np.float64), np.asarray(y)
+    try:
+        proba = np.asarray(proba, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise InputError(f"proba must be an (n, V) array of probabilities, {error}") from None
+    y = np.asarray(y)
     if proba.ndim != 2 or y.shape != (proba.shape[0],) or y.size == 0:
         raise InputError(f"proba must be (n, V) and y (n,), got {proba.shape} and {y.shape}")
-    if y.min() < 1 or y.max() > proba.shape[1]:
-        raise InputError(f"y must hold ids 1..{proba.shape[1]}, got {y.min()}..{y.max()}")
-    return proba, y.astype(np.int64) - 1
+    bad = ~np.all(np.isfinite(proba) & (proba >= 0), axis=1) \
+        | (np.abs(proba.sum(axis=1) - 1.0) > ROW_SUM_TOLERANCE)
+    if bad.any():
+        row = int(np.flatnonzero(bad)[0])
+        raise InputError(f"proba row {row} is not a probability distribution (finite, >= 0, "
+                         f"summing to 1): {proba[row].tolist()}")
+    return proba, request_ids(y, proba.shape[1], "y (requested instrument ids)") - 1
+
+
+def _positive_int(value, name: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise InputError(f"{name} must be an integer >= 1, got {value!r}")
+    return int(value)
 
 
 def top_k_accuracy(proba: np.ndarray, y: np.ndarray, k: int) -> float:
     """Fraction of requests among the k most probable instruments (ties broken by id order)."""
     proba, index = _check(proba, y)
-    ranked = np.argsort(-proba, axis=1, kind="stable")[:, :k]
+    ranked = np.argsort(-proba, axis=1, kind="stable")[:, :_positive_int(k, "k")]
     return float(np.mean(np.any(ranked == index[:, None], axis=1)))
 
 
@@ -64,6 +80,7 @@ def reliability_table(proba: np.ndarray, y: np.ndarray, n_bins: int = N_BINS) ->
     instrument was the request: ``[{"lo", "hi", "n", "confidence", "accuracy"}]``, empty bins
     with ``None`` confidence and accuracy."""
     proba, index = _check(proba, y)
+    n_bins = _positive_int(n_bins, "n_bins")
     confidence = proba.max(axis=1)
     correct = proba.argmax(axis=1) == index
     which = np.minimum((confidence * n_bins).astype(np.int64), n_bins - 1)
@@ -89,6 +106,8 @@ def commit_rate(proba: np.ndarray, y: np.ndarray, threshold: float = COMMIT_P) -
     """Share of requests whose top-1 probability is >= ``threshold`` and how often the top-1
     instrument was right on those (``None`` when none reaches it)."""
     proba, index = _check(proba, y)
+    if not 0.0 <= threshold <= 1.0:
+        raise InputError(f"threshold must be a probability in [0, 1], got {threshold!r}")
     sure = proba.max(axis=1) >= threshold
     right = proba.argmax(axis=1) == index
     return {"threshold": threshold, "coverage": float(sure.mean()),

@@ -124,6 +124,27 @@ def validate_observations(X, y=None, groups=None
     return X, y, groups
 
 
+def request_ids(ids: Sequence[int], n_instruments: int, what: str = "request ids") -> np.ndarray:
+    """``ids`` (one trial's or history's instrument ids) as an int64 array, when each is a whole
+    number in 1..``n_instruments``; else a clear error naming ``what``."""
+    try:
+        a = np.asarray(ids)
+    except ValueError as error:  # ragged
+        raise InputError(f"{what} must be a flat sequence of instrument ids, {error}") from None
+    if a.ndim != 1:
+        raise InputError(f"{what} must be a flat sequence of instrument ids, got shape {a.shape}")
+    if a.size == 0:
+        return a.astype(np.int64)
+    whole = np.issubdtype(a.dtype, np.integer) or (
+        np.issubdtype(a.dtype, np.floating) and np.all(np.isfinite(a)) and np.all(a == np.round(a)))
+    if a.dtype == np.bool_ or not whole:
+        raise InputError(f"{what} must be whole numbers (instrument ids 1..{n_instruments}), got "
+                         f"{a.dtype} values such as {a[:3].tolist()}")
+    if a.min() < 1 or a.max() > n_instruments:
+        raise InputError(f"{what} must lie in 1..{n_instruments}, got {a.min()}..{a.max()}")
+    return a.astype(np.int64)
+
+
 def integer_ids(X: np.ndarray, name: str) -> np.ndarray:
     """``X`` as int64 when every value is a whole number >= 0, else a clear error."""
     if not np.issubdtype(X.dtype, np.integer):
