@@ -89,6 +89,7 @@ def encode(levels: np.ndarray, groups: np.ndarray, t_ms: int) -> np.ndarray:
 
 def prefix_length(n_frames: int, tau: float) -> int:
     """Frames observed at fraction ``tau`` of an event: ceil(tau * L), at least one."""
-    if not 0.0 < tau <= 1.0:
+    if isinstance(tau, bool) or not isinstance(tau, (int, float, np.integer, np.floating)) \
+            or not 0.0 < tau <= 1.0:
         raise InputError(f"tau must lie in (0, 1], got {tau!r}")
     return max(1, int(np.ceil(tau * n_frames - 1e-9)))

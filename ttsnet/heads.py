@@ -37,6 +37,7 @@ network on its own block of columns, the score their mean (:class:`DecisionFusio
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from functools import partial
 from typing import Any, Callable, Sequence
@@ -51,6 +52,7 @@ from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 from sklearn.svm import SVC
 
+from ttsnet.encoding import prefix_length
 from ttsnet.errors import InputError
 from ttsnet.thresholds import best_threshold, f1_at
 
@@ -273,8 +275,28 @@ def _fit(build, params, rows: np.ndarray, labels: np.ndarray, n_blocks: int):
     return build(params, rows.shape[1], rows.shape[0], **fused).fit(rows, labels)
 
 
+def check_fractions(name: str, fractions: Sequence[float]) -> list[float]:
+    """The parameter ``name``'s ``fractions`` of an event as floats: at least one, each in
+    (0, 1]; checked before any training."""
+    values = [float(t) for t in fractions]
+    if not values:
+        raise InputError(f"{name}: at least one fraction of an event, in (0, 1]")
+    for t in values:
+        prefix_length(1, t)
+    return values
+
+
 def _objective(taus, objective_taus) -> list[float]:
-    return [t for t in taus if any(abs(t - o) < 1e-9 for o in objective_taus)] or taus[:1]
+    """The training fractions the head is selected on: those of ``objective_taus``; with one
+    training fraction (e.g. full events only) that one."""
+    if not len(objective_taus):
+        raise InputError("objective_taus: at least one fraction to select the head on")
+    chosen = [t for t in taus if any(abs(t - o) < 1e-9 for o in objective_taus)]
+    if len(chosen) < len(objective_taus) and len(taus) > 1:
+        warnings.warn(f"objective_taus {list(objective_taus)} are not all among the training "
+                      f"fractions {taus}: the head is selected on {chosen or taus[:1]}",
+                      UserWarning, stacklevel=4)
+    return chosen or taus[:1]
 
 
 def _select(build, grid, views, labels, splits, objective_taus, layouts):

@@ -54,8 +54,8 @@ from ttsnet import filters
 from ttsnet.classifiers import CLASSIFIERS, best_params, fit_classifier
 from ttsnet.encoding import MAPPINGS, encode, frames_that_fit, level_neurons, prefix_length
 from ttsnet.errors import InputError
-from ttsnet.heads import FUSIONS, GRIDS, HEADS, HeadChoice, head_builder, refit_ensemble, select_head, \
-    tau_heads_problem, threshold_for
+from ttsnet.heads import FUSIONS, GRIDS, HEADS, HeadChoice, check_fractions, head_builder, refit_ensemble, \
+    select_head, tau_heads_problem, threshold_for
 from ttsnet.nhnf import AXES, NORMS, nhnf
 from ttsnet.quantize import PercentileQuantizer
 from ttsnet.report import jsonable
@@ -221,8 +221,10 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
                              "head='paper' fuses features only")
         challengers = self._challengers()
         taus = self._train_taus()
-        for tau in list(taus) + [float(t) for t in self.objective_taus] + list(self.selection_taus or ()):
+        for tau in list(taus) + list(self.selection_taus or ()):
             prefix_length(1, float(tau))
+        if self.head != "paper":
+            check_fractions("objective_taus", self.objective_taus)
         X = check_events(X, None, self.lead_in)
         self.classes_, y = encode_labels(y, len(X))
         if groups is not None and np.shape(groups) != (len(X),):
@@ -402,9 +404,9 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         tau's threshold (give iff > = 0), or, for ``head="paper"``, the Platt p(give) - 0.5."""
         check_is_fitted(self, "classifier_")
         X = check_events(X, self.n_features_in_, self.lead_in)
-        taus = [float(t) for t in taus]
         for tau in taus:
             prefix_length(1, tau)
+        taus = [float(t) for t in taus]
         descriptors = self._head_descriptors(X, taus, self._mode(mode))
         if self.head == "paper":
             return {t: self.classifier_.predict_proba(self.scaler_.transform(d))[:, 1] - 0.5

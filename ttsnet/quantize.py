@@ -57,6 +57,8 @@ class PercentileQuantizer(TransformerMixin, BaseEstimator):
 
     @_fit_context(prefer_skip_nested_validation=True)
     def fit(self, X, y=None):
+        if len(self.percentiles) != 2:
+            raise InputError(f"percentiles must be (low, high), got {self.percentiles!r}")
         lo, hi = self.percentiles
         if not 0.0 <= lo < hi <= 100.0:
             raise InputError(f"percentiles must satisfy 0 <= low < high <= 100, got {self.percentiles!r}")

@@ -394,3 +394,17 @@ def test_baselines_run_in_the_leave_one_subject_out_protocol():
     import json
     convergence = results["methods"]["hmm"]["folds"][0]["fit"]["convergence"]
     assert [c["class"] for c in convergence] == [0, 1] and json.dumps(convergence)
+
+
+def test_snn_png_in_cross_validation_names_frozen_estimator_as_the_way_to_keep_its_network(
+        snn_model, toy):
+    from sklearn.frozen import FrozenEstimator
+    from sklearn.model_selection import GroupKFold, cross_val_score
+
+    (X, y, groups), _ = toy
+    with pytest.raises(ValueError, match="FrozenEstimator"):
+        cross_val_score(SNNPNGClassifier(snn_model, n_templates=2), X, y, groups=groups,
+                        cv=GroupKFold(2), error_score="raise")
+    scores = cross_val_score(SNNPNGClassifier(FrozenEstimator(snn_model), n_templates=2), X, y,
+                             groups=groups, cv=GroupKFold(2))
+    assert scores.shape == (2,) and np.all(scores > 0.5)

@@ -93,8 +93,8 @@ def test_prefix_length_is_ceil_tau_times_length_at_least_one(n, tau, expected):
     assert prefix_length(n, tau) == expected
 
 
-@pytest.mark.parametrize("tau", [0.0, -0.1, 1.01, float("nan")])
-def test_prefix_length_rejects_tau_outside_unit_interval(tau):
+@pytest.mark.parametrize("tau", [0.0, -0.1, 1.01, float("nan"), None, "0.5", True])
+def test_prefix_length_rejects_tau_outside_unit_interval_or_not_a_number(tau):
     with pytest.raises(ValueError, match="tau must lie in"):
         prefix_length(10, tau)
 

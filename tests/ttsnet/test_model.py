@@ -6,6 +6,7 @@ from sklearn.base import clone
 from sklearn.metrics import f1_score
 from sklearn.pipeline import Pipeline
 
+from ttsnet.baselines.rf_stats import RFStatsClassifier
 from ttsnet.filters import FeatureSpec
 from ttsnet.model import PAPER_PARAMS, TTSNetClassifier
 from ttsnet.preprocess import make_preprocessor
@@ -366,7 +367,7 @@ def test_one_class_training_set_is_rejected():
         TTSNetClassifier(**FAST).fit(X, np.ones(10, int))
 
 
-@pytest.mark.parametrize("tau", [0.0, 1.5, -1.0])
+@pytest.mark.parametrize("tau", [0.0, 1.5, -1.0, None])
 def test_tau_outside_unit_interval_is_rejected(fitted, tau):
     model, X, _ = fitted
     with pytest.raises(ValueError, match="tau must lie in"):
@@ -401,3 +402,19 @@ def test_an_empty_list_of_training_fractions_is_a_clear_error():
     X, y = toy_events(12)
     with pytest.raises(ValueError, match="train_taus: at least one training fraction"):
         TTSNetClassifier(**dict(FAST, train_taus=())).fit(X, y)
+
+
+def test_an_empty_list_of_objective_fractions_is_a_clear_error_before_any_training():
+    X, y = toy_events(12)
+    for model in (TTSNetClassifier(**dict(FAST, objective_taus=())),
+                  RFStatsClassifier(n_estimators=5, cv=2, objective_taus=())):
+        with pytest.raises(ValueError, match="objective_taus: at least one fraction"):
+            model.fit(X, y)
+
+
+def test_objective_fractions_the_head_is_not_trained_on_are_named_in_a_warning():
+    X, y = toy_events(12)
+    model = TTSNetClassifier(**dict(FAST, objective_taus=(0.15, 0.3)))
+    with pytest.warns(UserWarning, match=r"objective_taus \[0.15, 0.3\] are not all among .* "
+                                         r"the head is selected on \[0.3\]"):
+        model.fit(X, y)

@@ -27,11 +27,10 @@ from sklearn.utils._param_validation import Interval
 from sklearn.utils.validation import check_is_fitted
 
 from ttsnet.baselines.inputs import check_events, observed_prefixes
-from ttsnet.sklearn_api import encode_labels, give_labels, positive_score
 from ttsnet.encoding import prefix_length
-from ttsnet.heads import select_head, threshold_for
+from ttsnet.heads import check_fractions, select_head, threshold_for
 from ttsnet.model import DEFAULT_TRAIN_TAUS, OBJECTIVE_TAUS
-from ttsnet.sklearn_api import event_list_tags
+from ttsnet.sklearn_api import encode_labels, event_list_tags, give_labels, positive_score
 
 STATISTICS = ("MEAN", "STD", "MIN", "MAX", "LAST", "DELTA", "SLOPE")
 LEAF_GRID = (5, 20)  # min_samples_leaf: a deep forest and a smoother one
@@ -85,9 +84,8 @@ class RFStatsClassifier(ClassifierMixin, BaseEstimator):
     @_fit_context(prefer_skip_nested_validation=True)
     def fit(self, X: Sequence[np.ndarray], y, groups=None) -> "RFStatsClassifier":
         """Choose the leaf size and thresholds on inner folds; keep the inner forests."""
-        taus = sorted({float(t) for t in self.train_taus})
-        for tau in taus + [float(t) for t in self.objective_taus]:
-            prefix_length(1, tau)
+        taus = sorted(set(check_fractions("train_taus", self.train_taus)))
+        check_fractions("objective_taus", self.objective_taus)
         X = check_events(X, None)
         self.classes_, y = encode_labels(y, len(X))
         self.n_features_in_ = X[0].shape[1]
@@ -127,6 +125,7 @@ class RFStatsClassifier(ClassifierMixin, BaseEstimator):
         ROC AUC): p(give) minus the tau's threshold."""
         check_is_fitted(self, "forest_")
         X = check_events(events, self.n_features_in_)
+        prefix_length(1, tau)  # before float(): tau=None is a clear error
         tau = float(tau)
         return self.forest_.score(self._features(X, tau), tau) - threshold_for(self.choice_.thresholds, tau)
 

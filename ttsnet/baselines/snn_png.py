@@ -49,6 +49,7 @@ from typing import Sequence
 import numpy as np
 from numba import njit, prange
 from sklearn.base import BaseEstimator, ClassifierMixin, _fit_context
+from sklearn.exceptions import NotFittedError
 from sklearn.utils._param_validation import HasMethods, Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
 
@@ -318,7 +319,13 @@ class SNNPNGClassifier(ClassifierMixin, BaseEstimator):
         group sequences in every network."""
         if self.snn_model is None:
             raise InputError("snn_model: a fitted TTSNetClassifier is needed (its SNN group is reused)")
-        check_is_fitted(self.snn_model, "networks_")
+        try:
+            check_is_fitted(self.snn_model, "networks_")
+        except NotFittedError:
+            raise NotFittedError(
+                "snn_model is not fitted: SNN-PNG reuses a fitted TTSNetClassifier's networks, "
+                "and clone() (cross_val_score, GridSearchCV) unfits it; pass "
+                "snn_model=sklearn.frozen.FrozenEstimator(fitted_model) to keep it fitted") from None
         X = check_events(X, self.snn_model.n_features_in_)
         self.classes_, y = encode_labels(y, len(X))
         self.n_features_in_ = X[0].shape[1]
