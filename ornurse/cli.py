@@ -44,6 +44,7 @@ def offscreen_gl(environ=os.environ) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    offscreen_gl()  # before build_parser: registering the commands imports mujoco
     prog = os.path.basename(sys.argv[0]) if argv is None else "ornurse"
     prog = prog if prog in ("ornurse", "ttsnet") else "ornurse"
     parser = build_parser(prog)
@@ -53,7 +54,6 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     from sklearn.utils._param_validation import InvalidParameterError
 
-    offscreen_gl()  # before any command imports mujoco
     try:
         return int(args.func(args) or 0)
     except (OrnurseError, InvalidParameterError) as exc:  # user errors: one line, no traceback

@@ -5,6 +5,9 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
+import subprocess
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -142,6 +145,21 @@ def test_commands_render_offscreen_with_egl_on_a_headless_linux_unless_told_othe
     monkeypatch.setattr("sys.platform", "linux")
     offscreen_gl(environ)
     assert environ.get("MUJOCO_GL") == expected
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the EGL fallback is Linux's")
+def test_the_cli_chooses_egl_before_its_commands_import_mujoco_so_a_headless_render_works():
+    # mujoco reads MUJOCO_GL once, when first imported; registering the demo command imports it
+    code = ("from ornurse.cli import main\n"
+            "try:\n    main(['demo', '--help'])\nexcept SystemExit:\n    pass\n"
+            "import mujoco\n"
+            "mujoco.Renderer(mujoco.MjModel.from_xml_string('<mujoco/>'), 8, 8).close()\n"
+            "print('rendered')\n")
+    environ = {k: v for k, v in os.environ.items()
+               if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM", "DISPLAY", "WAYLAND_DISPLAY")}
+    run = subprocess.run([sys.executable, "-c", code], env=environ, capture_output=True,
+                         text=True, timeout=120)
+    assert run.returncode == 0 and run.stdout.strip().endswith("rendered"), run.stderr[-500:]
 
 
 @pytest.mark.parametrize("argv, message", [
