@@ -29,13 +29,16 @@ def event_list_tags(tags: Tags) -> Tags:
 
 
 def check_frames(estimator, X, *, reset: bool, allow_nan: bool) -> tuple[list[np.ndarray], bool]:
-    """Validate ``X`` (one (L, M) array-like or a list/tuple of (L, M) arrays) as float64 frames.
+    """Validate ``X`` (one (L, M) array-like, a list/tuple of (L, M) arrays, or an (n, L, M)
+    array of equal-length ones, as the turn-taking classifiers take) as float64 frames.
 
     Returns ``(arrays, single)``, ``single`` telling whether ``X`` was one array (so the
-    transform returns one). With ``reset`` the channel count is stored as
+    transform returns one; else a list). With ``reset`` the channel count is stored as
     ``estimator.n_features_in_``; without it, it must match. NaN is allowed only with
     ``allow_nan`` (a dropout); inf never."""
     name = type(estimator).__name__
+    if isinstance(X, np.ndarray) and X.ndim == 3:
+        X = list(X)
     # a list of rows (numbers) is one 2-D array-like; a list of 2-D arrays is many recordings
     if not isinstance(X, (list, tuple)) or (X and np.ndim(X[0]) != 2):
         try:

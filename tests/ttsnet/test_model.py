@@ -206,6 +206,15 @@ def test_sits_in_a_pipeline_with_the_preprocessing():
     assert f1_score(y, pipe.predict(X)) >= 0.9
 
 
+def test_the_pipeline_takes_equal_length_events_as_one_3d_array_as_the_classifier_does():
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=(16, 12, 3)) + (np.arange(16) % 2)[:, None, None]
+    y = np.arange(16) % 2
+    pipe = Pipeline([("pre", make_preprocessor()), ("ttsnet", TTSNetClassifier(**FAST))])
+    from_array = pipe.fit(X, y).decision_function(X)
+    np.testing.assert_array_equal(from_array, pipe.fit(list(X), y).decision_function(list(X)))
+
+
 def test_the_reference_stdp_rule_trains_the_networks_by_izhikevichs_scheme():
     X, y = toy_events(20)
     pair = TTSNetClassifier(**FAST).fit(X, y)
