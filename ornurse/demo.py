@@ -138,7 +138,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
     parser.add_argument("--out", type=writable_dir, default=Path("out/demo"),
                         help="directory for the videos, plot, summary and cached models "
-                             "(default out/demo)")
+                             "(default out/demo, relative to the current directory)")
     # the options --quick sets are None when absent, so that one given beside it is an error
     length = parser.add_mutually_exclusive_group()
     length.add_argument("--requests", type=positive_int, default=None,
@@ -153,8 +153,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quick", action="store_true",
                         help="3 requests, 150 presentations, 4 networks (a smoke run)")
     parser.add_argument("--publish", action="store_true",
-                        help="also copy the still to docs/img/demo_still.png and the table to "
-                             "benchmarks/results/demo.md (what the README shows)")
+                        help="also overwrite docs/img/demo_still.png, docs/img/demo_timeline.png "
+                             "and benchmarks/results/demo.md (what the README shows) with the still, "
+                             "the timeline and the summary, in the source tree the ornurse "
+                             "package is imported from (not the current directory)")
     parser.set_defaults(func=run)
 
 

@@ -28,16 +28,22 @@ def register(subparsers) -> None:
                    help="stop each procedure after N requests")
     e.add_argument("--quick", action="store_true",
                    help="2 subjects, 6 requests each, 300 presentations, 6 networks")
-    e.add_argument("--out", type=writable_dir, default=RESULTS, help="directory for efficiency.{json,md,png}")
+    e.add_argument("--out", type=writable_dir, default=RESULTS,
+                   help="directory for efficiency.{json,md,png} (default benchmarks/results, "
+                        "relative to the current directory)")
     e.add_argument("--seed", type=int, default=0)
-    e.add_argument("--jobs", type=int, default=2, help="held-out subjects in parallel (-1: every core)")
-    e.add_argument("--no-cache", action="store_true", help="train every fold's models afresh")
+    e.add_argument("--jobs", type=int, default=2,
+                   help="held-out subjects in parallel (default 2; -1: every core)")
+    e.add_argument("--no-cache", action="store_true",
+                   help="train every fold's models afresh (by default they are cached under "
+                        "out/cache/efficiency, relative to the current directory)")
     e.set_defaults(func=run_efficiency_command)
     for exp in EXPERIMENTS.values():
         x = sub.add_parser(exp.name, help=exp.summary, description=help_text(exp.load().__doc__ or ""))
         add_config_arguments(x, exp.config)
         x.add_argument("--out", type=writable_dir, default=RESULTS,
-                       help=f"directory for {exp.name}'s JSON, markdown and figures")
+                       help=f"directory for {exp.name}'s JSON, markdown and figures (default "
+                            "benchmarks/results, relative to the current directory)")
         x.set_defaults(func=run_experiment, experiment=exp.name)
 
 

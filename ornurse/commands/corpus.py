@@ -13,7 +13,8 @@ from ttsnet.errors import InputError
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("corpus", help="make, check or plot a corpus directory")
+    parser = subparsers.add_parser("corpus", help="make, check or plot a corpus directory, or rank "
+                                                   "its features")
     sub = parser.add_subparsers(dest="corpus_command", metavar="ACTION", required=True)
 
     make = sub.add_parser("make", help="write the synthetic surgeon's corpus")

@@ -30,7 +30,8 @@ def register(subparsers) -> None:
     p.add_argument("corpus", type=Path, metavar="CORPUS_DIR")
     p.add_argument("--out", type=writable_file, required=True, help="results JSON file to write")
     p.add_argument("--methods", type=comma_names, default=("ttsnet",),
-                   help="comma-separated methods (default: ttsnet)")
+                   help="comma-separated methods of ttsnet.evaluate.METHODS: ttsnet, ttsnet-prefix, "
+                        "ttsnet-paper, no-snn, rf-stats, hmm, ishii, snn-png (default: ttsnet)")
     p.add_argument("--taus", type=comma_floats, default=None,
                    help="comma-separated observed fractions in (0, 1] (default 0.1,...,1.0)")
     p.add_argument("--jobs", type=int, default=1, help="folds run in parallel (default 1)")
