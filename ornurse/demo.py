@@ -30,6 +30,7 @@ from ornurse.experiments.efficiency import EfficiencyConfig, Episode, fold_model
 from or_env.env import EnvConfig, ScrubNurseEnv
 from or_env.surgeon import SurgeonConfig, default_corpus
 from or_env.video import VideoWriter
+from ttsnet.errors import ConfigError
 from ttsnet.progress import progress_bar
 from ttsnet.streaming import StreamingConfig
 
@@ -188,6 +189,18 @@ def command_line(args: argparse.Namespace) -> str:
     return " ".join(parts)
 
 
+def publish_root() -> Path:
+    """The source checkout ``--publish`` writes into: the one this package is imported from (an
+    installed wheel has no docs/img or benchmarks/results beside it)."""
+    root = Path(__file__).resolve().parent.parent
+    missing = [d for d in ("docs/img", "benchmarks/results") if not (root / d).is_dir()]
+    if missing:
+        raise ConfigError(f"--publish writes into the source checkout the ornurse package is "
+                          f"imported from, and {root} has no {' or '.join(missing)} (not an "
+                          f"editable install of a checkout?)")
+    return root
+
+
 def run(args: argparse.Namespace) -> int:
     """Train, run both policies, write the videos, the plot and the summary into ``args.out``."""
     given = [flag for flag, value in (("--requests", args.requests), ("--full", args.full or None),
@@ -195,6 +208,8 @@ def run(args: argparse.Namespace) -> int:
              if value is not None]
     if args.quick:
         refuse_beside_quick(given)
+    if args.publish:
+        publish_root()  # before any work
     if args.quick:
         args.requests, args.presentations, args.networks, args.full = 3, 150, 4, False
     args.requests = DEFAULT_REQUESTS if args.requests is None else args.requests
@@ -259,7 +274,7 @@ def run(args: argparse.Namespace) -> int:
     if args.publish:
         import shutil
 
-        root = Path(__file__).resolve().parent.parent
+        root = publish_root()
         shutil.copy(args.out / "still.png", root / "docs" / "img" / "demo_still.png")
         shutil.copy(args.out / "timeline.png", root / "docs" / "img" / "demo_timeline.png")
         (root / "benchmarks" / "results" / "demo.md").write_text((args.out / "summary.md").read_text())

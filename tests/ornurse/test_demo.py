@@ -28,3 +28,13 @@ def test_quick_demo_writes_both_videos_the_timeline_the_still_and_the_summary(tm
     out = capsys.readouterr().out
     assert "models loaded from the cache" in out
     assert [line for line in out.splitlines() if line.startswith(("| proactive", "| reactive"))] == rows
+
+
+def test_publish_from_an_install_without_a_checkout_is_refused_before_any_work(
+        tmp_path, monkeypatch, capsys):
+    import ornurse.demo
+
+    monkeypatch.setattr(ornurse.demo, "__file__", str(tmp_path / "site" / "ornurse" / "demo.py"))
+    assert cli_main(["demo", "--quick", "--publish", "--out", str(tmp_path / "out")]) == 2
+    assert "has no docs/img or benchmarks/results" in capsys.readouterr().err
+    assert not (tmp_path / "out" / "models").exists()  # no training started
