@@ -315,11 +315,17 @@ def _read_meta(path: Path) -> tuple[float, list[str], list[str]]:
 
 
 def _parse_int(text: str, fname: Path, line: int, name: str) -> int:
+    """A whole number, also when written as one (``1.0``, ``1e0``), as ``signals.csv`` reads it."""
     try:
         return int(text)
     except ValueError:
-        raise CorpusError(f"{fname}: line {line}: field '{name}': expected an integer, "
-                         f"got {text!r}") from None
+        try:
+            value = float(text)
+        except ValueError:
+            value = float("nan")
+    if math.isfinite(value) and value == round(value) and abs(value) <= 2**53:
+        return int(value)
+    raise CorpusError(f"{fname}: line {line}: field '{name}': expected an integer, got {text!r}")
 
 
 def _read_events(path: Path, instruments: list[str]) -> tuple[list[Event], list[int]]:

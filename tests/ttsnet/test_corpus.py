@@ -115,6 +115,17 @@ def test_an_events_only_corpus_loads_with_no_channels_and_no_recordings(tmp_path
     assert not (tmp_path / "again" / "signals.csv").exists()
 
 
+def test_event_fields_written_as_whole_numbers_read_as_in_signals_csv_and_others_are_errors(
+        tmp_path):
+    d = write_events_only(tmp_path / "a", ["A,1.0,0,5e0,give,knife", "B,1,0.0,5,give,clamp"])
+    assert [(e.trial, e.start, e.end) for e in load_corpus(d).events] == [(1, 0, 5), (1, 0, 5)]
+    for bad, field in (("A,1.5,0,5,give,knife", "trial"), ("A,1,0,5.5,give,knife", "end_frame"),
+                       ("A,1,nan,5,give,knife", "start_frame")):
+        d = write_events_only(tmp_path / field, [bad, "B,1,0,5,give,clamp"])
+        with pytest.raises(ValueError, match=f"line 2: field '{field}': expected an integer"):
+            load_corpus(d)
+
+
 def test_an_events_only_corpus_with_a_signals_file_is_an_error(tmp_path):
     d = write_events_only(tmp_path, ["A,1,0,5,give,knife"])
     (d / "signals.csv").write_text("subject,trial,frame\nA,1,0\n")
