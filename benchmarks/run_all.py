@@ -1,4 +1,5 @@
-"""``make bench``: every benchmark in turn, then docs/RESULTS.md regenerated from their output.
+"""``make bench``: the benchmarks behind the README's tables and most of docs/RESULTS.md, in turn,
+then both regenerated from their output (the README lists the scripts it leaves out).
 
     python benchmarks/run_all.py [--quick]
 

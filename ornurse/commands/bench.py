@@ -20,7 +20,8 @@ def register(subparsers) -> None:
     sub = p.add_subparsers(dest="bench", metavar="BENCHMARK", required=True)
     e = sub.add_parser("efficiency", help="surgeon idle time and fluency per policy")
     e.add_argument("--subjects", default=None, help="comma-separated held-out subjects (default all)")
-    e.add_argument("--trial", type=positive_int, default=1)
+    e.add_argument("--trial", type=positive_int, default=1,
+                   help="the held-out subjects' trial every policy performs (default 1)")
     # None when absent, so that one given beside --quick (which sets them) is an error
     e.add_argument("--presentations", type=positive_int, default=None,
                    help="STDP presentations per network (default 3600)")
@@ -31,7 +32,8 @@ def register(subparsers) -> None:
     e.add_argument("--out", type=writable_dir, default=RESULTS,
                    help="directory for efficiency.{json,md,png} (default benchmarks/results, "
                         "relative to the current directory)")
-    e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--seed", type=int, default=0,
+                   help="seed of the models' training and of the episodes (default 0)")
     e.add_argument("--jobs", type=int, default=2,
                    help="held-out subjects in parallel (default 2; -1: every core)")
     e.add_argument("--no-cache", action="store_true",

@@ -1,4 +1,4 @@
-"""``ornurse corpus``: make, check and plot corpus directories (see docs/CORPUS.md)."""
+"""``ornurse corpus``: make, check and plot corpus directories, and rank their features (see docs/CORPUS.md)."""
 
 from __future__ import annotations
 
