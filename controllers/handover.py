@@ -104,6 +104,13 @@ _YIELDING = (Phase.RELEASE, Phase.RETREAT, Phase.HOME, Phase.PREPARE, Phase.READ
 # Holding an instrument in these, it is put down when the leg ends: already on its way down, or
 # still grasping or lifting it clear of the tray (a put-down started there would drag it).
 _PUTTING_DOWN = (Phase.RETURN, Phase.PLACE, Phase.UNGRASP, Phase.GRASP, Phase.LIFT)
+# Legs that end above a tray, or (home, after a cancel) may start there: they must not pass
+# lower than ``approach_dip`` below their goal and their start.
+_NO_SAG = (Phase.TO_SLOT, Phase.RETURN, Phase.PREPARE, Phase.HOME)
+# How far above such a goal the leg's first part is taken when the direct one sags (m, tried in
+# turn): a switch while coming down at full speed needed 15 cm; from some states none helps,
+# and the leg in progress is finished first instead.
+_VIA_RISES = (0.05, 0.1, 0.15, 0.2, 0.3)
 # Phases in which the arm waits (for the surgeon or a command) rather than works.
 WAITING_PHASES = (Phase.IDLE, Phase.READY, Phase.STAGED)
 
@@ -192,6 +199,12 @@ class HandoverConfig:
     # Home: tool 0.5 m above the pedestal's front, pointing down, elbow up.
     home_q: tuple[float, ...] = (-2.01, -2.25, 1.82, -1.14, -1.571, -2.01)
     approach_height: float = 0.03  # above the grip site for approach and lift (issue 13: 3 cm)
+    # A leg to a point above a slot may pass this far below it at most: a blend across the tray
+    # sags ~5 mm, but a re-plan from a fast move (a fetch switched on the way to another slot)
+    # can sag onto the tray, since ruckig's synchronised profile from a moving state strays far
+    # from the joint segment; such a leg goes through a point higher above its goal first (or
+    # the end of the leg in progress), see HandoverController._plan.
+    approach_dip: float = 0.01
     pre_handover_distance: float = 0.03  # retreat short of the handover pose, along the handle
     pre_handover_height: float = 0.01  # retreat above the handover pose
     # The staging pose: this far short of the handover pose along the handle and above it, so the
@@ -252,7 +265,7 @@ class HandoverConfig:
                 raise ConfigError(f"HandoverConfig.{name} must be > 0, got {getattr(self, name)}")
         for name in ("pre_handover_height", "handover_clearance", "stage_height", "blend_s",
                      "retreat_distance", "hand_anticipation_s", "poised_distance", "poised_height",
-                     "brake_margin"):
+                     "brake_margin", "approach_dip"):
             if not getattr(self, name) >= 0:
                 raise ConfigError(f"HandoverConfig.{name} must be >= 0, got {getattr(self, name)}")
         if not 0.0 < self.speed_margin <= 1.0:
@@ -411,6 +424,7 @@ class HandoverController:
         self._dwell_end = 0.0
         self._then: np.ndarray | None = None  # the rest of a leg split at the zone near the hand
         self._then_blend = False
+        self._no_sag = False  # the current leg must not sag onto a tray (``_NO_SAG``)
         self._planned_hand = np.zeros(3)
         self._present_rot = np.eye(3)
         self._presented_at: np.ndarray | None = None
@@ -540,7 +554,7 @@ class HandoverController:
         ph = self._phase
         if self.hand_site is not None and not self._at_rest and ph not in _DWELLS and self._hand_moved(t):
             # the hand moved since this leg was planned: plan it again against where it is now
-            self._plan_limited(t, self.traj.goal if self._then is None else self._then)
+            self._plan(t, self.traj.goal if self._then is None else self._then)
         if self._then is not None and self.traj.end_time - t <= (self.config.blend_s if self._then_blend else 0.0):
             self._plan_limited(t, self._then)  # the second part of a split leg
         if ph in _DWELLS:
@@ -599,7 +613,8 @@ class HandoverController:
         goal = np.asarray(goal, dtype=float)
         if phase in (Phase.TO_SLOT, Phase.RETURN):
             self._lift_goal = goal  # where to lift back to after descend / place
-        self._plan_limited(t, goal)
+        self._no_sag = phase in _NO_SAG
+        self._plan(t, goal)
         self._at_rest = False
         self._set_phase(t, phase)
 
@@ -668,6 +683,51 @@ class HandoverController:
         if self.held is None:
             return pos[:, None]
         return np.stack([pos, pos + rot @ self.held.handle_in_tool], axis=1)
+
+    def _plan(self, t: float, goal: np.ndarray) -> None:
+        """Plan a leg to ``goal`` (:meth:`_plan_limited`). A leg of ``_NO_SAG`` (``_no_sag``)
+        passes at most ``approach_dip`` below its goal and its start: one that would pass lower
+        goes first to a point straight above ``goal`` (raised by each of
+        ``_VIA_RISES`` in turn) or else to the end of the leg in progress, and blends from there
+        into the move onto ``goal``; when none stays clear, the one that passes highest."""
+        if not self._no_sag:
+            self._plan_limited(t, goal)
+            return
+        pos, rot = self.ik.forward(goal)
+        floor = min(pos[2], self.ik.forward(self.traj.sample(t)[0])[0][2]) - self.config.approach_dip
+        # the rest of a leg in progress was clear when it was planned
+        kept = None if self.traj.finished(t) or np.allclose(self.traj.goal, goal) else self.traj.goal
+        best, best_first = -np.inf, goal
+        for first in self._first_parts(goal, pos, rot, kept):
+            self._plan_limited(t, first, split=first is goal)
+            if first is not goal:
+                self._then, self._then_blend = goal, True
+            lowest = self._lowest(t)
+            if lowest >= floor:
+                return
+            if lowest > best:
+                best, best_first = lowest, first
+        self._plan_limited(t, best_first, split=best_first is goal)
+        if best_first is not goal:
+            self._then, self._then_blend = goal, True
+
+    def _first_parts(self, goal: np.ndarray, pos: np.ndarray, rot: np.ndarray, kept):
+        """Where a leg to ``goal`` that must not sag may go first (:meth:`_plan`): ``goal`` itself,
+        points straight above it, the end of the leg in progress (``kept``, None: none)."""
+        yield goal
+        for rise in _VIA_RISES:
+            try:
+                yield self._solve(pos + np.array([0.0, 0.0, rise]), rot)
+            except UnreachableTargetError:
+                break
+        if kept is not None:
+            yield kept
+
+    def _lowest(self, t: float) -> float:
+        """The tool centre point's lowest height (m, world) on the trajectory from ``t`` on."""
+        n = max(2, int(math.ceil((self.traj.end_time - t) / self.config.speed_check_dt)) + 1)
+        qs = np.array([self.traj.setpoint(s)[0] for s in np.linspace(t, self.traj.end_time, n)])
+        return float(self.ik.forward_many(qs)[0][:, 2].min())
 
     def _plan_limited(self, t: float, goal: np.ndarray, split: bool = True) -> None:
         """Plan to ``goal`` keeping the speed limit near the hand.

@@ -171,6 +171,44 @@ def test_park_sets_instruments_on_the_spare_spots_the_observation_shows_them_and
     assert contacts == 0
 
 
+def _tray_rim_top(env) -> float:
+    rim = env.model.geom("tray_rim_px").id
+    return float(env.data.geom_xpos[rim][2] + env.model.geom_size[rim][2])
+
+
+def test_a_fetch_switched_while_the_arm_moves_to_a_slot_passes_above_the_tray_rim_untouched(env):
+    # from the far end of the tray (the needle holder) to each other kind, switched while the
+    # arm comes down fast: the direct re-plan sagged onto the tray (contacts at 11 of these 20)
+    k = env.instruments
+    for other in ("scalpel", "forceps", "retractor", "scissors", "hemostat"):
+        for switch in (8, 12, 16):
+            env.reset(seed=0, options={"subject": "S01", "trial": 1})
+            contacts, lowest = 0, np.inf
+            for step in range(45):
+                action = FETCH0 + k.index("needle") if step == 0 else \
+                    FETCH0 + k.index(other) if step == switch else 0
+                _, _, _, _, info = env.step(action)
+                contacts += info["robot_contacts"]
+                if step > switch and info["phase_name"] == "to_slot":
+                    lowest = min(lowest, env.data.site_xpos[env.controller.arm.tcp_site][2])
+            assert contacts == 0, (other, switch)
+            assert lowest > _tray_rim_top(env) + 0.005, (other, switch)
+
+
+def test_random_commands_every_frame_never_bring_the_arm_into_contact(env):
+    # a new command every frame re-plans from fast states, towards slots and home (cancel)
+    rng = np.random.default_rng(0)
+    contacts = 0
+    for seed in (0, 1, 2):
+        env.reset(seed=seed)
+        for _ in range(400):
+            _, _, term, trunc, info = env.step(int(rng.integers(env.action_space.n)))
+            contacts += info["robot_contacts"]
+            if term or trunc:
+                break
+    assert contacts == 0
+
+
 def test_a_wrong_instrument_is_refused_penalised_and_the_surgeon_waits_for_the_right_one(env):
     obs, info = env.reset(seed=0, options={"subject": "S01", "trial": 1})
     kinds = env.instruments
