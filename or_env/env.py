@@ -67,6 +67,7 @@ import math
 import os
 import sys
 import time
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import partial
@@ -150,6 +151,17 @@ def _open_viewer(model: mujoco.MjModel, data: mujoco.MjData):
     if os.environ.get("MUJOCO_GL", "glfw") in ("egl", "osmesa"):
         raise RuntimeError(f"render_mode='human' opens a window, which MUJOCO_GL={os.environ['MUJOCO_GL']} "
                            "cannot; unset MUJOCO_GL (glfw) for the viewer, or use render_mode='rgb_array'")
+    import glfw
+
+    # the viewer's own GLFW start-up ends the interpreter when it fails (a DISPLAY naming no X
+    # server, say): start GLFW here first, where a failure can still be raised
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        started = glfw.init()
+    if not started:
+        why = "; ".join(str(w.message) for w in caught) or "no reason given"
+        raise RuntimeError(f"render_mode='human' could not open a window: GLFW did not start ({why}); "
+                           "check DISPLAY / WAYLAND_DISPLAY, or use render_mode='rgb_array' with MUJOCO_GL=egl")
     from mujoco import viewer  # needs a display; imported only for human rendering
 
     return viewer.launch_passive(model, data)

@@ -443,6 +443,27 @@ def test_human_rendering_without_a_display_is_a_clear_error(monkeypatch):
     e.close()
 
 
+@pytest.mark.skipif(Path("/tmp/.X11-unix/X99").exists(), reason="an X server runs on :99 here")
+def test_human_rendering_with_a_display_that_names_no_x_server_raises_instead_of_exiting():
+    import os
+    import subprocess
+    import sys
+
+    # GLFW's failure inside MuJoCo's viewer ends the interpreter: it must be a RuntimeError first
+    code = ("from or_env.env import ScrubNurseEnv\n"
+            "e = ScrubNurseEnv(render_mode='human')\n"
+            "try:\n    e.reset(seed=0)\n"
+            "except RuntimeError as err:\n    print('RuntimeError:', err)\n"
+            "print('still running')\n")
+    env = {**os.environ, "DISPLAY": ":99", "MUJOCO_GL": "glfw"}
+    env.pop("WAYLAND_DISPLAY", None)
+    run = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         timeout=120)
+    assert run.returncode == 0, run.stderr
+    assert "RuntimeError: render_mode='human' could not open a window: GLFW did not start" in run.stdout
+    assert run.stdout.rstrip().endswith("still running")
+
+
 def test_frame_skip_and_dt_follow_from_the_model_timestep_and_the_cue_clock(env):
     from or_env.channels import RATE_HZ
 
