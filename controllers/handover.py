@@ -541,6 +541,23 @@ class HandoverController:
         self._dwell(t, Phase.RELEASE)
         return item
 
+    def check_reach(self, target) -> None:
+        """Raise :class:`UnreachableTargetError`, naming the instrument and the pose, unless every
+        kind of ``items`` can be staged, poised and presented with the palm at ``target`` (world,
+        m). Each pose is solved from home, the fallback of every solve in an episode: a pose
+        found from there is never out of reach later."""
+        c = self.config
+        for item in {it.kind: it for it in self._items}.values():
+            pos, rot = self._tcp_for_handover(item, np.asarray(target, dtype=float))
+            for name, distance, height in (("staging", c.stage_distance, c.stage_height),
+                                           ("poised", c.poised_distance, c.poised_height),
+                                           ("handover", 0.0, 0.0)):
+                tool = pos - distance * rot[:, 0] + np.array([0.0, 0.0, height])
+                try:
+                    self.ik.solve(tool, rot, self.home_q)
+                except UnreachableTargetError as err:
+                    raise UnreachableTargetError(f"the {name} pose of the {item.kind}: {err}") from None
+
     # ------------------------------------------------------------------ per physics step
     def control(self, t: float) -> None:
         """Advance the phase machine to time ``t`` (s) and write the servo set-points."""

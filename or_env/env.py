@@ -81,7 +81,7 @@ from gymnasium import spaces
 from controllers.actions import ASK, CANCEL, FETCH0, NOOP, PREPARE, PRESENT, n_actions  # noqa: F401 (re-exported)
 from controllers.handover import PHASE_NAMES, WAITING_PHASES, HandoverConfig, HandoverController, \
     weld_attach, weld_detach
-from controllers.ik import ArmIK, IKConfig
+from controllers.ik import ArmIK, IKConfig, UnreachableTargetError
 from controllers.trajectory import UR5E_LIMITS, JointTrajectory, MotionScale
 from or_env.channels import CHANNEL_NAMES, CHANNELS, RATE_HZ
 from or_env.scene import HAND, Room, Tray, load_arm, load_room
@@ -224,6 +224,12 @@ class ScrubNurseEnv(gym.Env):
         self.figure = SurgeonFigure(self.room, list(self.channels), config.figure)
         self._box = (np.asarray(config.handover_low), np.asarray(config.handover_high))
         self._nominal = np.asarray(config.figure.nominal_hand, dtype=float)
+        try:  # the fixed goals, checked here rather than found out of reach at the first handover
+            self.controller.check_reach(self._nominal)
+        except UnreachableTargetError as err:
+            raise ConfigError(f"FigureConfig.nominal_hand {tuple(config.figure.nominal_hand)} m is out "
+                              "of the arm's reach for a handover (with HandoverConfig's stage_/poised_ "
+                              f"distance and height and handover_clearance): {err}") from None
 
         k, w, m = len(self.instruments), config.window, len(self.channels)
         # Cue bounds: each known channel's documented range (or_env.channels), float32's range

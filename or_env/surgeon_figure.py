@@ -56,6 +56,14 @@ class FigureConfig:
         for name in ("upper_arm", "forearm", "wrist_to_palm", "max_hand_speed"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"FigureConfig.{name} must be > 0, got {getattr(self, name)!r}")
+        for name in ("rest_hand", "nominal_hand"):
+            try:
+                point = np.asarray(getattr(self, name), dtype=float)
+            except (TypeError, ValueError):
+                point = None
+            if point is None or point.shape != (3,) or not np.all(np.isfinite(point)):
+                raise ConfigError(f"FigureConfig.{name} must be 3 finite coordinates (x, y, z in m), "
+                                  f"got {getattr(self, name)!r}")
 
 
 def kinect_to_room(v: np.ndarray) -> np.ndarray:

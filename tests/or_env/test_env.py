@@ -21,6 +21,7 @@ from or_env.surgeon import SurgeonConfig, SyntheticSurgeon
 from or_env.timeline import SurgeonTimeline
 from or_env.video import VideoWriter, write_video
 from ttsnet.corpus import Event, save_corpus
+from ttsnet.errors import ConfigError
 
 DOCS = Path(__file__).resolve().parents[2] / "docs" / "ENVIRONMENT.md"
 
@@ -392,6 +393,19 @@ def test_bad_reset_options_and_config_values_are_rejected(env):
             EnvConfig(**bad)
     with pytest.raises(ValueError, match="render_mode"):
         ScrubNurseEnv(render_mode="video")
+
+
+def test_a_handover_point_out_of_the_arms_reach_is_a_config_error_at_construction():
+    from controllers.ik import UnreachableTargetError
+    from or_env.surgeon_figure import FigureConfig
+
+    # 2.6 m up: before, accepted here and an UnreachableTargetError at the first fetch's transit
+    with pytest.raises(ConfigError, match=r"FigureConfig.nominal_hand \(0.45, -0.01, 2.6\) m is out "
+                                          r"of the arm's reach.*the staging pose of the scalpel") as err:
+        ScrubNurseEnv(config=EnvConfig(figure=FigureConfig(nominal_hand=(0.45, -0.01, 2.6))))
+    assert not isinstance(err.value, UnreachableTargetError)
+    with pytest.raises(ConfigError, match="nominal_hand must be 3 finite coordinates"):
+        FigureConfig(nominal_hand=(0.45, float("nan"), 1.26))
 
 
 def _fake_timeline(waiting_value=7.0):
