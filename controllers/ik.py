@@ -13,12 +13,15 @@ every solve is checked: a target the arm cannot reach within the tolerances rais
 
 from __future__ import annotations
 
+import math
+import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import mink
 import mujoco
 import numpy as np
+import qpsolvers
 from ttsnet.errors import ConfigError, InputError
 
 
@@ -41,12 +44,21 @@ class IKConfig:
     solver: str = "daqp"
 
     def __post_init__(self) -> None:
-        if self.max_iterations < 1 or self.dt <= 0 or self.damping < 0 or self.lm_damping < 0:
-            raise ConfigError("IKConfig: max_iterations >= 1, dt > 0 and damping, lm_damping >= 0 "
-                             f"are required, got {self.max_iterations}, {self.dt}, {self.damping}, "
-                             f"{self.lm_damping}")
-        if self.position_tolerance <= 0 or self.orientation_tolerance <= 0 or self.limit_margin < 0:
-            raise ConfigError("IKConfig: tolerances must be > 0 and limit_margin >= 0")
+        # written as "not x > 0", never "x <= 0": NaN must fail the check, not pass it
+        n = self.max_iterations
+        if isinstance(n, bool) or not isinstance(n, numbers.Integral) or not n >= 1:
+            raise ConfigError(f"IKConfig.max_iterations must be an integer >= 1, got {n!r}")
+        for name, strict in (("dt", True), ("position_tolerance", True),
+                             ("orientation_tolerance", True), ("damping", False),
+                             ("lm_damping", False), ("limit_margin", False)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, numbers.Real) \
+                    or not math.isfinite(value) or not (value > 0 if strict else value >= 0):
+                raise ConfigError(f"IKConfig.{name} must be a finite number {'>' if strict else '>='} 0, "
+                                  f"got {value!r}")
+        if self.solver not in qpsolvers.available_solvers:
+            raise ConfigError(f"IKConfig.solver must be an installed QP solver "
+                              f"{sorted(qpsolvers.available_solvers)}, got {self.solver!r}")
 
 
 def _check_pose(position, rotation) -> tuple[np.ndarray, np.ndarray]:
@@ -76,6 +88,11 @@ class ArmIK:
             raise InputError("ArmIK needs a model of hinge joints only (the arm alone)")
         if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, site) < 0:
             raise InputError(f"ArmIK: the model has no site named {site!r}")
+        spans = (model.jnt_range[:, 1] - model.jnt_range[:, 0])[model.jnt_limited.astype(bool)]
+        narrowest = float(spans.min()) if spans.size else np.inf
+        if not 2.0 * config.limit_margin < narrowest:  # no joint angle would be left to move in
+            raise ConfigError(f"IKConfig.limit_margin must be below half the narrowest joint range "
+                              f"({narrowest / 2:.4f} rad), got {config.limit_margin!r}")
         self.model = model
         self.site = site
         self.config = config

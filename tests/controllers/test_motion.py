@@ -8,13 +8,14 @@ import pytest
 
 from controllers.handover import TRANSITIONS, _always, HandoverConfig, HandoverController, Phase, \
     weld_attach
-from controllers.ik import ArmIK, UnreachableTargetError
+from controllers.ik import ArmIK, IKConfig, UnreachableTargetError
 from controllers.trajectory import UR5E_LIMITS, ArmLimits, JointTrajectory, MotionScale
 from or_env.channels import CHANNEL_NAMES
 from or_env.env import EnvConfig
 from or_env.scene import Room, load_arm, load_room
 from or_env.surgeon import SurgeonConfig, SyntheticSurgeon
 from or_env.surgeon_figure import SurgeonFigure
+from ttsnet.errors import ConfigError
 
 DT = 0.002
 VMAX = np.asarray(UR5E_LIMITS.velocity)
@@ -206,6 +207,24 @@ def test_ik_raises_a_clear_error_for_an_unreachable_target(rig):
         rig.ik.solve([0.6, -0.2, 1.3], np.ones((3, 3)), rig.ctl.home_q)
     with pytest.raises(ValueError, match="position"):
         rig.ik.solve([0.6, np.nan, 1.3], DOWN, rig.ctl.home_q)
+
+
+def test_ik_settings_that_would_fail_at_the_first_solve_are_config_errors_naming_the_field():
+    for bad, message in [(dict(dt=float("nan")), "IKConfig.dt must be a finite number > 0, got nan"),
+                         (dict(damping=float("nan")), "IKConfig.damping must be a finite number >= 0"),
+                         (dict(position_tolerance=float("nan")), "IKConfig.position_tolerance must be"),
+                         (dict(max_iterations=2.5), "IKConfig.max_iterations must be an integer >= 1, got 2.5"),
+                         (dict(max_iterations=True), "IKConfig.max_iterations must be an integer"),
+                         (dict(limit_margin=-0.1), "IKConfig.limit_margin must be a finite number >= 0"),
+                         (dict(solver="nope"), r"IKConfig.solver must be an installed QP solver \['daqp'\], "
+                                               "got 'nope'")]:
+        with pytest.raises(ConfigError, match=message):
+            IKConfig(**bad)
+    assert IKConfig(max_iterations=np.int64(50)).max_iterations == 50
+    # the elbow's +-pi leaves no angle to move in with a margin of pi (mink: NoSolutionFound)
+    with pytest.raises(ConfigError, match=r"limit_margin must be below half the narrowest joint "
+                                          r"range \(3.1416 rad\), got 3.2"):
+        ArmIK(load_arm(), "tcp", IKConfig(limit_margin=3.2))
 
 
 def test_trajectory_stays_within_its_limits_and_replans_continuously():
