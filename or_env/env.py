@@ -64,6 +64,7 @@ the surgeon is waiting, and the frames until the next request starts.
 from __future__ import annotations
 
 import math
+import numbers
 import os
 import sys
 import time
@@ -184,8 +185,11 @@ class ScrubNurseEnv(gym.Env):
                              f"got {render_mode!r}")
         if camera not in CAMERAS:
             raise InputError(f"camera must be one of {CAMERAS}, got {camera!r}")
-        if not (isinstance(width, int) and isinstance(height, int) and width > 0 and height > 0):
-            raise InputError(f"width and height must be positive integers, got {width}, {height}")
+        for name, value in (("width", width), ("height", height)):
+            # numpy integers are integers here; a bool is not a size
+            if isinstance(value, bool) or not isinstance(value, numbers.Integral) or not value > 0:
+                raise InputError(f"{name} must be a positive integer (pixels), got {value!r}")
+        width, height = int(width), int(height)
         self.config, self.render_mode = config, render_mode
         self.width, self.height, self.camera = width, height, camera
         self.model = load_room()

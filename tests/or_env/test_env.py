@@ -340,6 +340,20 @@ def test_frames_larger_than_the_scene_framebuffer_render():
     assert frame.shape == (90, 1600, 3) and frame.std() > 5
 
 
+def test_a_numpy_integer_frame_size_renders_and_a_bool_one_is_rejected():
+    e = gym.make("ornurse/ScrubNurse-v0", render_mode="rgb_array", width=np.int64(32),
+                 height=np.int32(24))
+    e.reset(seed=0)
+    frame = e.render()
+    e.close()
+    assert frame.shape == (24, 32, 3) and type(e.unwrapped.width) is int
+    for bad, message in [(dict(width=True), "width must be a positive integer \\(pixels\\), got True"),
+                         (dict(height=np.int64(0)), "height must be a positive integer"),
+                         (dict(width=32.0), "width must be a positive integer")]:
+        with pytest.raises(ValueError, match=message):
+            ScrubNurseEnv(render_mode="rgb_array", **bad)
+
+
 def test_rgb_array_rendering_and_the_video_helper(tmp_path):
     e = ScrubNurseEnv(render_mode="rgb_array", width=160, height=120, camera="nurse")
     e.reset(seed=1)
