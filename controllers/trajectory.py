@@ -17,6 +17,8 @@ Units: radians, seconds.
 
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -146,35 +148,38 @@ class JointTrajectory:
         ``slow`` in (0, 1] scales the joint speed limits; a state faster than that is braked first.
         """
         goal = self._check_q(goal, "goal")
-        if not 0.0 < slow <= 1.0:
+        q = self._check_q(q, "position")
+        v, a = self._check_vector(v, "velocity"), self._check_vector(a, "acceleration")
+        if isinstance(t, bool) or not isinstance(t, numbers.Real) or not math.isfinite(t):
+            raise InputError(f"JointTrajectory.plan: t must be a finite time (s), got {t!r}")
+        if isinstance(slow, bool) or not isinstance(slow, numbers.Real) or not 0.0 < slow <= 1.0:
             raise InputError(f"JointTrajectory.plan: slow must lie in (0, 1], got {slow!r}")
-        q = np.asarray(q, dtype=float)
         inp = self._input
         inp.max_velocity = (self._vmax * slow).tolist()
         inp.max_acceleration = self._amax.tolist()
         inp.max_jerk = self._jmax.tolist()
         inp.current_position = q.tolist()
-        inp.current_velocity = np.asarray(v, dtype=float).tolist()
-        inp.current_acceleration = np.asarray(a, dtype=float).tolist()
+        inp.current_velocity = v.tolist()
+        inp.current_acceleration = a.tolist()
         inp.target_position = goal.tolist()
         inp.target_velocity = [0.0] * goal.size
         inp.target_acceleration = [0.0] * goal.size
         sync = Synchronization.Time
         try:
-            result = self._otg.calculate(inp, self._traj)
+            result = self._calculate()
         except RuckigError:
             # ruckig's time synchronisation can fail numerically on a tiny move from a moving
             # state; the joints then each take their own time-optimal profile (the move is short)
             sync = inp.synchronization = Synchronization.No
             try:
-                result = self._otg.calculate(inp, self._traj)
+                result = self._calculate()
             except RuckigError as err:
                 result = err
             finally:
                 inp.synchronization = Synchronization.Time
         if result not in (Result.Working, Result.Finished):
             raise InputError(f"ruckig could not plan from {np.round(q, 4).tolist()} to "
-                             f"{np.round(goal, 4).tolist()} rad: {result}")
+                             f"{np.round(goal, 4).tolist()} rad with slow={slow!r}: {result}")
         self._planned = ({k: list(getattr(inp, k)) for k in _PLAN_FIELDS}, sync)
         self.plans += 1
         self._goal = goal
@@ -182,6 +187,16 @@ class JointTrajectory:
         self._duration = float(self._traj.duration)
         self._moving = True
         return self._duration
+
+    def _calculate(self):
+        """ruckig's result for the current input; a result code its binding has no name for is
+        returned as a message (a ValueError from the binding otherwise)."""
+        try:
+            return self._otg.calculate(self._input, self._traj)
+        except ValueError as err:
+            if "-101" in str(err):  # ErrorTrajectoryDuration, not in the binding's Result
+                return "the move would last longer than ruckig can time (its ErrorTrajectoryDuration)"
+            return f"ruckig result {err}"
 
     def retarget(self, t: float, goal, slow: float = 1.0) -> float:
         """Re-plan to ``goal`` from the state this trajectory has at time ``t``."""
@@ -226,8 +241,21 @@ class JointTrajectory:
     def finished(self, t: float) -> bool:
         return not self._moving or t >= self._t0 + self._duration
 
+    def _check_vector(self, x, what: str) -> np.ndarray:
+        try:
+            arr = np.asarray(x, dtype=float)
+        except (TypeError, ValueError):
+            arr = None
+        if arr is None or arr.shape != self._low.shape or not np.all(np.isfinite(arr)):
+            raise InputError(f"JointTrajectory: {what} must be {self._low.size} finite numbers "
+                             f"(one per joint), got {x!r}")
+        return arr
+
     def _check_q(self, q, what: str) -> np.ndarray:
-        arr = np.asarray(q, dtype=float)
+        try:
+            arr = np.asarray(q, dtype=float)
+        except (TypeError, ValueError):
+            arr = np.full(1, np.nan)
         if arr.shape != self._low.shape or not np.all(np.isfinite(arr)):
             raise InputError(f"JointTrajectory: {what} must be {self._low.size} finite angles "
                              f"(rad), got {q!r}")

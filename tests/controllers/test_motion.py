@@ -15,7 +15,7 @@ from or_env.env import EnvConfig
 from or_env.scene import Room, load_arm, load_room
 from or_env.surgeon import SurgeonConfig, SyntheticSurgeon
 from or_env.surgeon_figure import SurgeonFigure
-from ttsnet.errors import ConfigError
+from ttsnet.errors import ConfigError, InputError
 
 DT = 0.002
 VMAX = np.asarray(UR5E_LIMITS.velocity)
@@ -257,6 +257,25 @@ def test_trajectory_rejects_goals_outside_the_joint_range():
         traj.plan(0.0, np.zeros(6), np.zeros(6), np.zeros(6), [0, 0, 0])
     with pytest.raises(ValueError, match="velocity"):
         ArmLimits((-1.0,), (1.0,), (0.0,), (1.0,), (1.0,))
+
+
+def test_trajectory_plan_rejects_a_bad_current_state_time_or_slow_with_an_input_error():
+    traj, z, goal = JointTrajectory(), np.zeros(6), np.full(6, 0.5)
+    for args, message in [((0.0, np.zeros(5), z, z), r"position must be 6 finite angles"),
+                          ((0.0, np.zeros(7), z, z), r"position must be 6 finite angles"),
+                          ((0.0, [0, 0, 4.0, 0, 0, 0], z, z), r"position \[0.0, 0.0, 4.0, 0.0, 0.0, "
+                                                             r"0.0\] lies outside the joint range"),
+                          ((0.0, z, 0.0, z), r"velocity must be 6 finite numbers \(one per joint\), got 0.0"),
+                          ((0.0, z, z, [np.nan] * 6), r"acceleration must be 6 finite numbers"),
+                          ((float("nan"), z, z, z), r"t must be a finite time \(s\), got nan")]:
+        with pytest.raises(InputError, match=message):
+            traj.plan(*args, goal)
+    # too slow for ruckig to time: its code -101 has no name in the binding (a raw ValueError)
+    with pytest.raises(InputError, match="would last longer than ruckig can time"):
+        traj.plan(0.0, z, z, z, goal, slow=1e-9)
+    with pytest.raises(InputError, match="slow must lie in"):
+        traj.plan(0.0, z, z, z, goal, slow=float("nan"))
+    assert traj.plan(0.0, z, z, z, goal) > 0 and not traj.finished(0.1) and traj.finished(10.0)
 
 
 def test_every_leg_that_ends_has_a_transition_and_an_unconditional_last_row():
