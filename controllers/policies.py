@@ -34,6 +34,7 @@ fires) until the cues return. An instrument kind with none left on the tray is n
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Protocol, Sequence
 
@@ -54,6 +55,28 @@ class Policy(Protocol):
               channels: Sequence[str] | int | None = None) -> None: ...
 
     def act(self, obs: dict, info: dict) -> int: ...
+
+
+def _episodic(cls):
+    """A policy class whose ``act`` needs the state its ``reset(instruments, channels)`` sets up:
+    ``act`` before a reset that went through is a clear error, not an AttributeError from
+    whichever piece of that state it happens to read first."""
+    reset, act = cls.reset, cls.act
+
+    @functools.wraps(reset)
+    def started(self, *args, **kwargs) -> None:
+        self._episode = False  # a reset that raises (models not fitting the tray) starts none
+        reset(self, *args, **kwargs)
+        self._episode = True
+
+    @functools.wraps(act)
+    def checked(self, obs: dict, info: dict) -> int:
+        if not getattr(self, "_episode", False):
+            raise InputError(f"{type(self).__name__}.act: call reset(instruments, channels) first")
+        return act(self, obs, info)
+
+    cls.reset, cls.act = started, checked
+    return cls
 
 
 def _frames(seconds: float, rate_hz: float) -> int:
@@ -214,6 +237,7 @@ class _Cues:
         return 0.0 if self.degraded else self.turn.probability()
 
 
+@_episodic
 class ReactivePolicy:
     """Fetch the recognised instrument (voice-driven nurse); wait above the tray or at home."""
 
@@ -275,6 +299,7 @@ class ProactiveConfig:
             raise ConfigError("ProactiveConfig: sensor_timeout_s > 0 and rate_hz > 0 are required")
 
 
+@_episodic
 class ProactivePolicy:
     """Stage the likely next instrument, present it early when sure enough (see the module).
 
@@ -430,6 +455,7 @@ class ProactiveV0Config:
                 raise ConfigError(f"ProactiveV0Config.{name} must be > 0, got {getattr(self, name)!r}")
 
 
+@_episodic
 class ProactiveV0Policy:
     """``proactive-v0``: fetch the model's guess once p(give) crosses ``threshold``.
 
@@ -507,6 +533,7 @@ class ProactiveV0Policy:
         return pursue(obs, self._target, k)
 
 
+@_episodic
 class OraclePolicy:
     """Stages the true next instrument after each handover, presents ``lead_s`` before the
     request starts (lower bound). Reads ``info["oracle"]`` (ground truth); for benchmarks only."""

@@ -7,6 +7,7 @@ from controllers.actions import ASK, CANCEL, NOOP, PREPARE, PRESENT, fetch, park
 from controllers.handover import PHASE_NAMES
 from controllers.policies import (AskConfig, OraclePolicy, ProactiveConfig, ProactivePolicy,
                                   ProactiveV0Config, ProactiveV0Policy, ReactivePolicy)
+from ttsnet.errors import InputError
 
 KINDS = ["scalpel", "forceps", "retractor", "scissors", "hemostat", "needle"]
 K = len(KINDS)
@@ -216,6 +217,25 @@ def test_a_model_from_another_channel_layout_or_tray_is_rejected_at_reset():
         ProactivePolicy(None, FixedWhat({"scalpel": 1.0})).reset(KINDS[:3], 4)
     with pytest.raises(ValueError, match="needs a turn predictor"):
         ProactivePolicy(None, None)
+
+
+def test_every_policy_acting_before_reset_or_after_a_failed_reset_says_to_call_reset_first():
+    policies = [ReactivePolicy(), OraclePolicy(),
+                ProactivePolicy(ScriptedTurn([0.1]), FixedWhat({"scalpel": 1.0})),
+                ProactiveV0Policy(ScriptedTurn([0.1]), FixedWhat({"scalpel": 1.0}))]
+    for policy in policies:
+        name = type(policy).__name__
+        with pytest.raises(InputError, match=rf"{name}.act: call reset\(instruments, channels\) first"):
+            policy.act(obs(), {"oracle": {"requested": None}})
+    proactive = policies[2]
+    with pytest.raises(ValueError, match="tray holds"):
+        proactive.reset(KINDS[:3], 4)
+    with pytest.raises(InputError, match="call reset"):
+        proactive.act(obs(), {})
+    proactive.reset(KINDS, 4)
+    fresh = ProactivePolicy(ScriptedTurn([0.1]), FixedWhat({"scalpel": 1.0}))
+    fresh.reset(KINDS, 4)
+    assert proactive.act(obs(), {}) == fresh.act(obs(), {}) == fetch(0)
 
 
 def test_a_model_trained_on_other_channel_names_is_rejected_at_reset_even_at_the_same_count():
