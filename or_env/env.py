@@ -630,6 +630,12 @@ class ScrubNurseEnv(gym.Env):
     # ------------------------------------------------------------------ rendering
     def render(self):
         """``rgb_array``: (H, W, 3) uint8; ``depth_array``: (H, W) float32 metres from the camera."""
+        if self.render_mode is None:  # as Gymnasium's MuJoCo envs: a warning, not a silent None
+            env_id = self.spec.id if self.spec is not None else "ornurse/ScrubNurse-v0"
+            gym.logger.warn("You are calling render method without specifying any render mode. You can "
+                            "specify the render_mode at initialization, "
+                            f'e.g. gym.make("{env_id}", render_mode="rgb_array")')
+            return None
         if self.render_mode in ("rgb_array", "depth_array"):
             if self._renderer is None:
                 self._renderer = mujoco.Renderer(self.model, self.height, self.width)

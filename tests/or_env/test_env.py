@@ -354,6 +354,13 @@ def test_a_numpy_integer_frame_size_renders_and_a_bool_one_is_rejected():
             ScrubNurseEnv(render_mode="rgb_array", **bad)
 
 
+def test_render_without_a_render_mode_warns_as_gymnasiums_mujoco_envs_do(env):
+    env.reset(seed=0)
+    with pytest.warns(UserWarning, match=r'without specifying any render mode.*'
+                                         r'gym.make\("ornurse/ScrubNurse-v0", render_mode="rgb_array"\)'):
+        assert env.render() is None
+
+
 def test_rgb_array_rendering_and_the_video_helper(tmp_path):
     e = ScrubNurseEnv(render_mode="rgb_array", width=160, height=120, camera="nurse")
     e.reset(seed=1)
