@@ -297,7 +297,9 @@ class ScrubNurseEnv(gym.Env):
             raise CorpusError(f"corpus {str(path)!r} is sampled at {corpus.rate_hz:g} Hz (meta.json "
                               f"rate_hz), but the environment steps at the {RATE_HZ:g} Hz cue clock; "
                               "resample it to that rate")
-        missing = sorted(set(corpus.instruments) - set(self.instruments))
+        # what it requests must be on the tray; meta.json may list more (never requested)
+        requested = {e.instrument for e in corpus.events if e.label == "give" and e.instrument}
+        missing = sorted(requested - set(self.instruments))
         if missing:
             raise InputError(f"corpus {str(path)!r} requests instruments the tray lacks: {missing}; "
                              f"the tray has {list(self.instruments)}")

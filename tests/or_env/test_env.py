@@ -521,6 +521,26 @@ def test_a_corpus_sampled_at_another_rate_is_rejected_naming_both_rates(tmp_path
     e.close()
 
 
+def test_a_corpus_may_list_instruments_it_never_requests_but_not_request_one_the_tray_lacks(
+        tmp_path):
+    from dataclasses import replace
+
+    from ttsnet.corpus import Corpus
+
+    corpus = SyntheticSurgeon(SurgeonConfig(n_subjects=1, n_trials=1)).corpus()
+    listed = Corpus(corpus.rate_hz, corpus.channels, corpus.instruments + ["bone saw"],
+                    corpus.events, corpus.recordings)
+    save_corpus(listed, tmp_path / "listed")
+    ScrubNurseEnv(corpus=tmp_path / "listed").close()
+    first = next(i for i, e in enumerate(corpus.events) if e.label == "give")
+    sawing = list(corpus.events)
+    sawing[first] = replace(sawing[first], instrument="bone saw")
+    save_corpus(Corpus(corpus.rate_hz, corpus.channels, listed.instruments, sawing,
+                       corpus.recordings), tmp_path / "sawing")
+    with pytest.raises(ValueError, match=r"requests instruments the tray lacks: \['bone saw'\]"):
+        ScrubNurseEnv(corpus=tmp_path / "sawing")
+
+
 def test_depth_array_rendering_gives_metres_from_the_camera():
     e = ScrubNurseEnv(render_mode="depth_array", width=80, height=60, camera="nurse")
     e.reset(seed=0)
