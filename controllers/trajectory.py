@@ -18,7 +18,6 @@ Units: radians, seconds.
 from __future__ import annotations
 
 import math
-import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -98,6 +97,9 @@ CAUTIOUS_SCALE = MotionScale(velocity=0.5, acceleration=0.6, jerk=0.6)
 _PLAN_FIELDS = ("max_velocity", "max_acceleration", "max_jerk", "current_position",
                 "current_velocity", "current_acceleration", "target_position", "target_velocity",
                 "target_acceleration")
+# Real numbers a time or a speed scale may be; concrete types, as plan() runs dozens of times a
+# handover and an isinstance on numbers.Real (an ABC) costs more than the rest of the check
+_REAL = (int, float, np.integer, np.floating)
 
 
 class JointTrajectory:
@@ -147,12 +149,10 @@ class JointTrajectory:
 
         ``slow`` in (0, 1] scales the joint speed limits; a state faster than that is braked first.
         """
-        goal = self._check_q(goal, "goal")
-        q = self._check_q(q, "position")
-        v, a = self._check_vector(v, "velocity"), self._check_vector(a, "acceleration")
-        if isinstance(t, bool) or not isinstance(t, numbers.Real) or not math.isfinite(t):
+        q, v, a, goal = self._check_state(q, v, a, goal)
+        if isinstance(t, bool) or not isinstance(t, _REAL) or not math.isfinite(t):
             raise InputError(f"JointTrajectory.plan: t must be a finite time (s), got {t!r}")
-        if isinstance(slow, bool) or not isinstance(slow, numbers.Real) or not 0.0 < slow <= 1.0:
+        if isinstance(slow, bool) or not isinstance(slow, _REAL) or not 0.0 < slow <= 1.0:
             raise InputError(f"JointTrajectory.plan: slow must lie in (0, 1], got {slow!r}")
         inp = self._input
         inp.max_velocity = (self._vmax * slow).tolist()
@@ -240,6 +240,21 @@ class JointTrajectory:
 
     def finished(self, t: float) -> bool:
         return not self._moving or t >= self._t0 + self._duration
+
+    def _check_state(self, q, v, a, goal) -> np.ndarray:
+        """``(q, v, a, goal)`` as one (4, n) array, checked at once: the env plans dozens of
+        legs a handover, so the common, valid case costs one conversion; a bad one is named by
+        the per-vector checks."""
+        try:
+            state = np.array((q, v, a, goal), dtype=float)
+        except (TypeError, ValueError):
+            state = None
+        positions = None if state is None else state[[0, 3]]
+        if state is None or state.shape != (4, self._low.size) or not np.isfinite(state).all() \
+                or (positions < self._low).any() or (positions > self._high).any():
+            self._check_q(goal, "goal"), self._check_q(q, "position")
+            self._check_vector(v, "velocity"), self._check_vector(a, "acceleration")
+        return state
 
     def _check_vector(self, x, what: str) -> np.ndarray:
         try:
