@@ -451,7 +451,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         return self._label(self.decision_at(X, [tau], mode)[float(tau)])
 
     def _label(self, score: np.ndarray) -> np.ndarray:
-        # paper head: argmax of Platt probabilities, a tie (p = 0.5) to class 0 as argmax does
+        # paper head: argmax of Platt probabilities, a tie (p = 0.5) to keep (argmax with 0/1 labels)
         return give_labels(self.classes_, score > 0 if self.head == "paper" else score >= 0)
 
     @property
