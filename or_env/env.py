@@ -85,7 +85,7 @@ from controllers.handover import PHASE_NAMES, WAITING_PHASES, HandoverConfig, Ha
 from controllers.ik import ArmIK, IKConfig, UnreachableTargetError
 from controllers.trajectory import UR5E_LIMITS, JointTrajectory, MotionScale
 from or_env.channels import CHANNEL_NAMES, CHANNELS, RATE_HZ
-from or_env.scene import HAND, Room, Tray, load_arm, load_room
+from or_env.scene import HAND, Room, Tray, load_arm, load_room, room_point
 from or_env.speech import SpeechConfig, SpeechRecogniser
 from or_env.surgeon import SurgeonConfig, SyntheticSurgeon
 from or_env.surgeon_figure import FigureConfig, SurgeonFigure
@@ -132,13 +132,7 @@ class EnvConfig:
                 raise ConfigError(f"EnvConfig.{name} must be a finite number "
                                   f"{'>' if strict else '>='} {least:g}, got {value!r}")
         for name in ("handover_low", "handover_high"):
-            try:
-                box = np.asarray(getattr(self, name), dtype=float)
-            except (TypeError, ValueError):
-                box = None
-            if box is None or box.shape != (3,) or not np.all(np.isfinite(box)):
-                raise ConfigError(f"EnvConfig.{name} must be 3 finite coordinates (x, y, z in m), "
-                                  f"got {getattr(self, name)!r}")
+            room_point(f"EnvConfig.{name}", getattr(self, name))
         if any(lo >= hi for lo, hi in zip(self.handover_low, self.handover_high)):
             raise ConfigError("EnvConfig.handover_low must lie below handover_high on every axis")
 

@@ -19,7 +19,7 @@ import mujoco
 import numpy as np
 
 from controllers.handover import ArmBinding, Item, on_spots
-from ttsnet.errors import InputError
+from ttsnet.errors import ConfigError, InputError
 
 ROOM_XML = "operating_room.xml"
 ARM_XML = "ur5e.xml"
@@ -30,6 +30,17 @@ INSTRUMENT_PREFIX = "instrument_"
 # any of them is a collision (tests and info["robot_contacts"] count them).
 _FORBIDDEN_PREFIXES = ("surgeon_", "patient_", "table_", "anaesthesia", "pedestal", "tray",
                        "mayo_", "basin", "kinect", "floor")
+
+
+def room_point(where: str, value) -> np.ndarray:
+    """``value`` as a point of the room (x, y, z in m), else a ConfigError naming ``where``."""
+    try:
+        point = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        point = None
+    if point is None or point.shape != (3,) or not np.all(np.isfinite(point)):
+        raise ConfigError(f"{where} must be 3 finite coordinates (x, y, z in m), got {value!r}")
+    return point
 
 
 def asset_path(name: str) -> Path:

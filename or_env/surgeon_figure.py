@@ -26,7 +26,7 @@ import numpy as np
 from numba import njit
 
 from or_env.channels import RATE_HZ
-from or_env.scene import Room
+from or_env.scene import Room, room_point
 from ttsnet.errors import ConfigError
 
 _HEAD = ("kinect.head_x", "kinect.head_y", "kinect.head_z")
@@ -57,13 +57,7 @@ class FigureConfig:
             if not getattr(self, name) > 0:
                 raise ConfigError(f"FigureConfig.{name} must be > 0, got {getattr(self, name)!r}")
         for name in ("rest_hand", "nominal_hand"):
-            try:
-                point = np.asarray(getattr(self, name), dtype=float)
-            except (TypeError, ValueError):
-                point = None
-            if point is None or point.shape != (3,) or not np.all(np.isfinite(point)):
-                raise ConfigError(f"FigureConfig.{name} must be 3 finite coordinates (x, y, z in m), "
-                                  f"got {getattr(self, name)!r}")
+            room_point(f"FigureConfig.{name}", getattr(self, name))
 
 
 def kinect_to_room(v: np.ndarray) -> np.ndarray:
