@@ -216,8 +216,8 @@ def test_ik_settings_that_would_fail_at_the_first_solve_are_config_errors_naming
                          (dict(max_iterations=2.5), "IKConfig.max_iterations must be an integer >= 1, got 2.5"),
                          (dict(max_iterations=True), "IKConfig.max_iterations must be an integer"),
                          (dict(limit_margin=-0.1), "IKConfig.limit_margin must be a finite number >= 0"),
-                         (dict(solver="nope"), r"IKConfig.solver must be an installed QP solver \['daqp'\], "
-                                               "got 'nope'")]:
+                         (dict(solver="nope"), r"IKConfig.solver must be an installed QP solver \[.*'daqp'"
+                                               r".*\], got 'nope'")]:
         with pytest.raises(ConfigError, match=message):
             IKConfig(**bad)
     assert IKConfig(max_iterations=np.int64(50)).max_iterations == 50
