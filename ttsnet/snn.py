@@ -46,6 +46,7 @@ EXCITATORY_KERNELS = ("RS", "IB", "CH")
 INHIBITORY_KERNELS = ("FS", "LTS")
 
 V_INIT_MV = -65.0  # initial membrane potential of every run; u starts at b * v
+FLOAT32_MAX = float(np.finfo(np.float32).max)  # the kernels run in float32
 SERIAL_BELOW = 4  # batches smaller than this run on one thread
 FORMAT_VERSION = 1
 
@@ -76,8 +77,9 @@ class STDPConfig:
     def __post_init__(self) -> None:
         for name in ("a_plus", "a_minus", "ref_drift"):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-                raise ConfigError(f"STDPConfig.{name} must be a finite number >= 0, got {value!r}")
+            if not (isinstance(value, (int, float)) and 0 <= value <= FLOAT32_MAX):
+                raise ConfigError(f"STDPConfig.{name} must be a finite number >= 0 (within "
+                                  f"float32), got {value!r}")
         for name in ("tau_plus_ms", "tau_minus_ms"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
@@ -129,8 +131,11 @@ class SNNConfig:
                 " neurons project to distinct excitatory targets only")
         for name in ("w_exc", "w_inh", "w_max", "i_stim", "v_peak"):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value)):
-                raise ConfigError(f"SNNConfig.{name} must be a finite number, got {value!r}")
+            if not (isinstance(value, (int, float)) and abs(value) <= FLOAT32_MAX):
+                raise ConfigError(f"SNNConfig.{name} must be a finite number (within float32, "
+                                  f"which the kernels use), got {value!r}")
+        if not self.i_stim > 0:
+            raise ConfigError(f"SNNConfig.i_stim must be > 0, got {self.i_stim!r}")
         if not self.w_max > 0:
             raise ConfigError(f"SNNConfig.w_max must be > 0, got {self.w_max!r}")
         if not 0 <= self.w_exc <= self.w_max:
@@ -148,6 +153,10 @@ class SNNConfig:
         if inh not in INHIBITORY_KERNELS:
             raise ConfigError(f"SNNConfig.kernels[1]: unknown inhibitory kernel {inh!r}; "
                              f"expected one of {INHIBITORY_KERNELS}")
+        resets = max(KERNELS[exc][2], KERNELS[inh][2])
+        if not self.v_peak > resets:  # else a neuron is past its cut-off again right after reset
+            raise ConfigError(f"SNNConfig.v_peak must be above the kernels' reset potential c "
+                              f"({resets:g} mV), got {self.v_peak!r}")
         if not isinstance(self.stdp, STDPConfig):
             raise ConfigError(
                 f"SNNConfig.stdp must be an STDPConfig, got {type(self.stdp).__name__}")
@@ -321,10 +330,18 @@ class SpikingNetwork:
         self.config = config
         self.seed = seed
         n, s = config.n_neurons, config.n_synapses
-        self.post = self._check_array("post", post, (n, s), "iu").astype(np.int32)
-        self.delays = self._check_array("delays", delays, (n, s), "iu").astype(np.int32)
-        self.weights = np.ascontiguousarray(
-            self._check_array("weights", weights, (n, s), "iuf"), dtype=np.float32)
+        post = self._check_array("post", post, (n, s), "iu")
+        delays = self._check_array("delays", delays, (n, s), "iu")
+        # ranges on the given integers: a cast to int32 first would wrap 2**32 + k into k
+        if post.size and (post.min() < 0 or post.max() >= n):
+            raise InputError(f"SpikingNetwork.post: target indices must lie in [0, {n})")
+        if delays.size and (delays.min() < 1 or delays.max() > config.max_delay_ms):
+            raise InputError(
+                f"SpikingNetwork.delays: must be whole ms in [1, {config.max_delay_ms}]")
+        self.post, self.delays = post.astype(np.int32), delays.astype(np.int32)
+        # a copy: training changes the weights in place, never the caller's array
+        self.weights = np.array(self._check_array("weights", weights, (n, s), "iuf"),
+                                dtype=np.float32, order="C")
         self._validate_connectivity()
         a, b, c, d = (np.empty(n, np.float32) for _ in range(4))
         for lo, hi, name in ((0, config.n_exc, config.kernels[0]),
@@ -345,18 +362,13 @@ class SpikingNetwork:
     def _validate_connectivity(self) -> None:
         cfg = self.config
         n = cfg.n_neurons
-        post, delays, w = self.post, self.delays, self.weights
-        if post.size and (post.min() < 0 or post.max() >= n):
-            raise InputError(f"SpikingNetwork.post: target indices must lie in [0, {n})")
+        post, w = self.post, self.weights
         if (post == np.arange(n)[:, None]).any():
             raise InputError("SpikingNetwork.post: self-synapses are not allowed")
         if post.size and (np.diff(np.sort(post, axis=1), axis=1) == 0).any():
             raise InputError("SpikingNetwork.post: each neuron's targets must be distinct")
         if (post[cfg.n_exc:] >= cfg.n_exc).any():
             raise InputError("SpikingNetwork.post: inhibitory neurons must target excitatory ones")
-        if delays.size and (delays.min() < 1 or delays.max() > cfg.max_delay_ms):
-            raise InputError(
-                f"SpikingNetwork.delays: must be whole ms in [1, {cfg.max_delay_ms}]")
         if not np.isfinite(w).all():
             raise InputError("SpikingNetwork.weights: must be finite")
         w_exc = w[: cfg.n_exc]
@@ -373,8 +385,8 @@ class SpikingNetwork:
         ``[1, max_delay_ms]``, weights ``w_exc`` / ``w_inh``."""
         if not isinstance(config, SNNConfig):
             raise InputError(f"build: config must be an SNNConfig, got {type(config).__name__}")
-        if not (isinstance(seed, (int, np.integer)) and not isinstance(seed, bool)):
-            raise InputError(f"build: seed must be an integer, got {seed!r}")
+        if not (isinstance(seed, (int, np.integer)) and not isinstance(seed, bool) and seed >= 0):
+            raise InputError(f"build: seed must be an integer >= 0, got {seed!r}")
         rng = np.random.default_rng(int(seed))
         n, s, n_exc = config.n_neurons, config.n_synapses, config.n_exc
         # the s smallest of i.i.d. keys is a uniform draw of s distinct targets
@@ -470,8 +482,8 @@ class SpikingNetwork:
                 raise InputError(f"train: {name} must be an integer >= 1, got {value!r}")
         n_pres = int(n_pres)
         seed = (self.seed or 0) if seed is None else seed
-        if not (isinstance(seed, (int, np.integer)) and not isinstance(seed, bool)):
-            raise InputError(f"train: seed must be an integer, got {seed!r}")
+        if not (isinstance(seed, (int, np.integer)) and not isinstance(seed, bool) and seed >= 0):
+            raise InputError(f"train: seed must be an integer >= 0, got {seed!r}")
         ptr, ev_t, ev_n = _pack_stimuli(stimuli, self.n_neurons, cfg.t_ms)
         order = presentation_order(len(ptr) - 1, n_pres, np.random.default_rng([int(seed), 1]))
         v0, u0 = self.initial_state()

@@ -83,6 +83,11 @@ def test_config_defaults_are_the_paper_values():
     ({"w_inh": 1.0}, "w_inh"),
     ({"t_ms": 2.5}, "t_ms"),
     ({"i_stim": float("nan")}, "i_stim"),
+    ({"i_stim": -5.0}, "i_stim must be > 0"),
+    ({"i_stim": 1e39}, "i_stim must be a finite number \\(within float32"),
+    ({"w_max": 1e39}, "w_max"),
+    ({"v_peak": -100.0}, r"v_peak must be above the kernels' reset potential c \(-65 mV\)"),
+    ({"kernels": ("CH", "FS"), "v_peak": -52.0}, r"v_peak must be above .* \(-50 mV\)"),
 ])
 def test_bad_config_value_raises_naming_the_field(kwargs, field):
     with pytest.raises(ValueError, match=field):
@@ -92,6 +97,7 @@ def test_bad_config_value_raises_naming_the_field(kwargs, field):
 @pytest.mark.parametrize("kwargs, field", [
     ({"rule": "triplet"}, "rule"), ({"tau_plus_ms": 0.0}, "tau_plus_ms"),
     ({"a_minus": -0.1}, "a_minus"), ({"ref_sd_decay": 1.5}, "ref_sd_decay"),
+    ({"a_plus": 1e39}, "a_plus must be a finite number >= 0 \\(within float32"),
 ])
 def test_bad_stdp_value_raises_naming_the_field(kwargs, field):
     with pytest.raises(ValueError, match=field):
@@ -316,3 +322,34 @@ def test_spike_batch_rejects_bad_index():
     assert batch.firing_map(0).shape == (3, 5)
     with pytest.raises(ValueError, match="input index 1"):
         batch.spikes(1)
+
+
+def test_a_network_copies_the_weights_it_is_given_so_training_changes_no_other_network():
+    cfg = SNNConfig(n_exc=40, n_inh=10, n_synapses=10, max_delay_ms=5, t_ms=100, i_stim=60.0)
+    net = SpikingNetwork.build(cfg, seed=1)
+    stim = [np.array([[t, t % 40] for t in range(100)], dtype=np.int32)]
+    given = net.weights.copy()
+    clone = SpikingNetwork(net.config, net.post, net.delays, given)
+    before = net.simulate(stim).counts().tolist()
+    clone.train(stim, 40)
+    assert not np.shares_memory(clone.weights, given) and np.array_equal(given, net.weights)
+    assert net.simulate(stim).counts().tolist() == before
+    assert not np.array_equal(clone.weights, net.weights)  # training did change the clone
+
+
+@pytest.mark.parametrize("field", ["post", "delays"])
+def test_indices_beyond_int32_are_rejected_not_wrapped_into_valid_ones(field):
+    net = SpikingNetwork.build(SNNConfig(n_exc=8, n_inh=2, n_synapses=3, max_delay_ms=5, t_ms=50),
+                               seed=1)
+    arrays = {"post": net.post, "delays": net.delays}
+    arrays[field] = arrays[field].astype(np.int64) + 2**32
+    with pytest.raises(ValueError, match=f"SpikingNetwork.{field}"):
+        SpikingNetwork(net.config, arrays["post"], arrays["delays"], net.weights)
+
+
+def test_a_negative_seed_is_a_clear_error_when_building_and_training():
+    with pytest.raises(ValueError, match="build: seed must be an integer >= 0, got -1"):
+        SpikingNetwork.build(SNNConfig(n_exc=8, n_inh=2, n_synapses=3, t_ms=20), seed=-1)
+    net = SpikingNetwork.build(SNNConfig(n_exc=8, n_inh=2, n_synapses=3, t_ms=20), seed=0)
+    with pytest.raises(ValueError, match="train: seed must be an integer >= 0"):
+        net.train([np.array([[0, 1]], dtype=np.int32)], 2, seed=-1)
