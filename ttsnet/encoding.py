@@ -21,7 +21,7 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
-from ttsnet.errors import InputError
+from ttsnet.errors import ConfigError, InputError
 
 
 class EventTooLongWarning(UserWarning):
@@ -34,6 +34,10 @@ MAPPINGS = ("contiguous", "random")
 def level_neurons(n_levels: int, neurons_per_level: int, n_exc: int, seed: int,
                   mapping: str = "random") -> np.ndarray:
     """The neuron groups: (n_levels x neurons_per_level) int32 excitatory indices."""
+    for name, value in (("n_levels", n_levels), ("neurons_per_level", neurons_per_level),
+                        ("n_exc", n_exc)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+            raise InputError(f"{name} must be an integer >= 1, got {value!r}")
     if n_levels * neurons_per_level > n_exc:
         raise InputError(
             f"{n_levels} levels x {neurons_per_level} neurons need {n_levels * neurons_per_level} "
@@ -48,7 +52,11 @@ def level_neurons(n_levels: int, neurons_per_level: int, n_exc: int, seed: int,
 
 
 def frames_that_fit(t_ms: int, neurons_per_level: int) -> int:
-    """The number of frames that fit into a ``t_ms`` window (5 ms each at the defaults)."""
+    """The number of frames that fit into a ``t_ms`` window (5 ms each at the defaults); at
+    least one, else a ConfigError (the window could not hold any input)."""
+    if t_ms < neurons_per_level:
+        raise ConfigError(f"a t_ms = {t_ms} ms window holds no frame of {neurons_per_level} ms "
+                          f"(one per neuron of a level group): t_ms must be >= neurons_per_level")
     return t_ms // neurons_per_level
 
 
@@ -77,6 +85,8 @@ def encode(levels: np.ndarray, groups: np.ndarray, t_ms: int) -> np.ndarray:
     levels = np.asarray(levels)
     if levels.ndim != 1 or levels.size == 0:
         raise InputError(f"levels must be a non-empty 1-D sequence, got shape {levels.shape}")
+    if not np.issubdtype(levels.dtype, np.integer):
+        raise InputError(f"levels must be integers (quantised levels), got dtype {levels.dtype}")
     n_levels, per = groups.shape
     if levels.min() < 0 or levels.max() >= n_levels:
         raise InputError(f"levels must lie in [0, {n_levels}), got [{levels.min()}, {levels.max()}]")

@@ -90,7 +90,14 @@ def nhnf(batch, t_end, n_bins: int, axis: str = "neuron", norm: str = "total",
     if norm not in NORMS:
         raise InputError(f"norm must be one of {NORMS}, got {norm!r}")
     n_inputs = len(batch)
-    t_end = np.broadcast_to(np.asarray(t_end, dtype=np.int64), (n_inputs,)).copy()
+    given = np.asarray(t_end)
+    if given.ndim > 1 or (given.ndim == 1 and given.size != n_inputs):
+        raise InputError(f"t_end must be one window length (ms) or one per input ({n_inputs}), "
+                         f"got shape {given.shape}")
+    if not np.issubdtype(given.dtype, np.number) or np.issubdtype(given.dtype, np.complexfloating) \
+            or not np.all(np.abs(given) < 2**53) or np.any(given != np.round(given)):
+        raise InputError(f"t_end must be whole ms, got {given.tolist()!r}")
+    t_end = np.broadcast_to(given.astype(np.int64), (n_inputs,)).copy()
     if np.any(t_end < 1):
         raise InputError("every window length t_end must be at least 1 ms")
     return nhnf_csr(np.asarray(batch.offsets, np.int64), np.asarray(batch.times, np.int64),

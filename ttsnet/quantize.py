@@ -17,6 +17,7 @@ from ttsnet.sklearn_api import check_frames
 
 N_LEVELS = 40  # paper section V.A: V = 40 levels per feature
 PERCENTILES = (1.0, 99.0)  # paper eq. (6)
+MAX_LEVELS = int(np.iinfo(np.int16).max)  # levels are int16
 
 
 def quantize(x: np.ndarray, low: np.ndarray, high: np.ndarray, n_levels: int) -> np.ndarray:
@@ -26,6 +27,13 @@ def quantize(x: np.ndarray, low: np.ndarray, high: np.ndarray, n_levels: int) ->
     constant feature (``high == low``) has no spread to divide by: every value maps to the
     middle level, so the feature carries no information instead of raising or dividing by zero.
     """
+    if isinstance(n_levels, bool) or not isinstance(n_levels, (int, np.integer)) \
+            or not 2 <= n_levels <= MAX_LEVELS:
+        raise InputError(f"n_levels must be an integer in [2, {MAX_LEVELS}] (int16 levels), "
+                         f"got {n_levels!r}")
+    x, low, high = (np.asarray(a, dtype=np.float64) for a in (x, low, high))
+    if not (np.isfinite(x).all() and np.isfinite(low).all() and np.isfinite(high).all()):
+        raise InputError("quantize: x, low and high must be finite (fill dropouts first)")
     span = high - low
     constant = span <= 0.0
     safe_span = np.where(constant, 1.0, span)
@@ -42,7 +50,7 @@ class PercentileQuantizer(TransformerMixin, BaseEstimator):
     """
 
     _parameter_constraints: dict = {
-        "n_levels": [Interval(Integral, 2, None, closed="left")],
+        "n_levels": [Interval(Integral, 2, MAX_LEVELS, closed="both")],
         "percentiles": [tuple, list],
     }
 

@@ -159,3 +159,42 @@ def test_contiguous_mapping_gives_each_level_a_block_of_neighbouring_neurons():
 def test_nhnf_window_norm_divides_counts_by_the_window_length_in_ms():
     assert nhnf(SPIKES, 250, n_bins=2, axis="neuron", norm="window").tolist() == [
         [2 / 250, 2 / 250], [0.0, 0.0]]
+
+
+def test_a_window_shorter_than_a_level_group_is_a_config_error_not_an_empty_stimulus():
+    groups = level_neurons(4, 5, 20, 0, "contiguous")
+    with pytest.raises(ValueError, match=r"t_ms = 4 ms window holds no frame of 5 ms"):
+        encode(np.array([1, 2, 3]), groups, 4)
+
+
+@pytest.mark.parametrize("levels, message", [
+    (np.array([0.0, 1.5]), "levels must be integers"), (np.array([True, False]), "levels must be integers")])
+def test_levels_that_are_not_integers_are_a_clear_error(levels, message):
+    with pytest.raises(ValueError, match=message):
+        encode(levels, level_neurons(4, 5, 20, 0), 250)
+
+
+@pytest.mark.parametrize("args, field", [((-1, 5, 20, 0), "n_levels"), ((4, 0, 20, 0), "neurons_per_level"),
+                                         ((4.0, 5, 20, 0), "n_levels"), ((4, 5, True, 0), "n_exc")])
+def test_level_groups_need_positive_integer_sizes(args, field):
+    with pytest.raises(ValueError, match=f"{field} must be an integer >= 1"):
+        level_neurons(*args)
+
+
+@pytest.mark.parametrize("t_end, message", [
+    ([10, 20, 30], r"one per input \(2\)"), (float("nan"), "whole ms"), (1e30, "whole ms"),
+    (2.7, "whole ms")])
+def test_nhnf_window_lengths_must_be_whole_ms_one_or_one_per_input(t_end, message):
+    batch = SpikeBatch(np.array([0, 1, 2]), np.array([1, 3], np.int32), np.array([0, 1], np.int32),
+                       n_neurons=4, t_ms=10)
+    with pytest.raises(ValueError, match=message):
+        nhnf(batch, t_end, 2)
+
+
+def test_the_quantiser_refuses_more_levels_than_int16_holds_and_nan_values():
+    x = np.linspace(0.0, 1.0, 50)[:, None]
+    with pytest.raises(ValueError, match="n_levels"):
+        PercentileQuantizer(n_levels=40000).fit(x)
+    with pytest.raises(ValueError, match="must be finite"):
+        quantize(np.array([[np.nan]]), np.array([0.0]), np.array([1.0]), 10)
+    assert quantize(np.array([[0.55]]), np.array([0.0]), np.array([1.0]), 10).tolist() == [[5]]
