@@ -23,6 +23,7 @@ transforms and the streaming step call the same kernels, so both give identical 
 
 from __future__ import annotations
 
+import math
 import warnings
 from numbers import Real
 
@@ -120,7 +121,7 @@ def fill_last(x: np.ndarray, initial) -> np.ndarray:
     """Causal dropout fill: each NaN takes the last valid value of its channel; before any
     valid value, ``initial`` (scalar or (M,)). Never looks ahead. Same shape as ``x``."""
     a, was_1d = _as_2d(x, "fill_last", finite=False)
-    init = np.broadcast_to(np.asarray(initial, dtype=np.float64), (a.shape[1],)).copy()
+    init = _per_channel(initial, a.shape[1], "fill_last: initial")
     if not np.isfinite(init).all():
         raise InputError("fill_last: initial values must be finite")
     out = _fill_kernel(a, init)
@@ -141,15 +142,24 @@ def running_zscore(x: np.ndarray, prior_mean, prior_var, prior_frames: float = 2
     pooled with (prior_mean, prior_var) counted as ``prior_frames`` frames (see the kernel)."""
     a, was_1d = _as_2d(x, "running_zscore", finite=True)
     m = a.shape[1]
-    mean = np.broadcast_to(np.asarray(prior_mean, dtype=np.float64), (m,)).copy()
-    var = np.broadcast_to(np.asarray(prior_var, dtype=np.float64), (m,)).copy()
-    if prior_frames < 0 or not np.isfinite(mean).all() or not (var >= 0).all():
-        raise InputError("running_zscore: prior_frames must be >= 0, prior mean finite and "
-                         "prior variance >= 0")
+    mean, var = (_per_channel(v, m, f"running_zscore: {name}")
+                 for v, name in ((prior_mean, "prior_mean"), (prior_var, "prior_var")))
+    if not (0 <= prior_frames < math.inf) or not np.isfinite(mean).all() \
+            or not (np.isfinite(var) & (var >= 0)).all() or not 0 <= min_var < math.inf:
+        raise InputError("running_zscore: prior_frames and min_var must be finite and >= 0, the "
+                         "prior mean finite and the prior variance finite and >= 0")
     floor = np.maximum(np.full(m, float(min_var)), 1e-12)
     out = _running_z_kernel(a, (float(prior_frames), mean, var), np.zeros(1), np.zeros(m),
                             np.zeros(m), floor)
     return out[:, 0] if was_1d else out
+
+
+def _per_channel(value, m: int, what: str) -> np.ndarray:
+    """``value`` (one number, or one per channel) as an (m,) float64 array, else a clear error."""
+    a = np.asarray(value, dtype=np.float64)
+    if a.ndim > 1 or (a.ndim == 1 and a.size != m):
+        raise InputError(f"{what}: expected one value or one per channel ({m}), got shape {a.shape}")
+    return np.broadcast_to(a, (m,)).copy()
 
 
 def _check_alpha(alpha) -> None:
@@ -340,18 +350,33 @@ class CausalPreprocessor:
 
     def step(self, frame) -> np.ndarray:
         """Preprocess one (M,) frame (NaN = dropout); returns the (M,) preprocessed frame."""
-        x = np.asarray(frame, dtype=np.float64)
+        try:
+            x = np.asarray(frame, dtype=np.float64)
+        except (TypeError, ValueError) as error:
+            raise InputError(f"CausalPreprocessor.step: expected a frame of numbers, {error}") from None
         if x.shape != (self.n_features,):
             raise InputError(f"CausalPreprocessor.step: expected a ({self.n_features},) frame, "
                              f"got shape {x.shape}")
         if np.isinf(x).any():
             raise InputError("CausalPreprocessor.step: frame contains inf")
-        x = _fill_kernel(x[None, :], self._last)
-        x = _ewma_kernel(x, float(self.smoother.alpha), self._ewma, self._started)
-        if self.normalizer.mode == "global":
-            z = (x[0] - self.normalizer.mean_) / self.normalizer.scale_
-        else:
-            z = _running_z_kernel(x, self._prior, self._count, self._mean, self._m2, self._floor)[0]
+        state = (self._last, self._ewma, self._started, self._count, self._mean, self._m2)
+        before = [a.copy() for a in state]  # the kernels update the stream state in place
+        with np.errstate(over="ignore", invalid="ignore"):
+            x = _fill_kernel(x[None, :], self._last)
+            x = _ewma_kernel(x, float(self.smoother.alpha), self._ewma, self._started)
+            if self.normalizer.mode == "global":
+                z = (x[0] - self.normalizer.mean_) / self.normalizer.scale_
+            else:
+                z = _running_z_kernel(x, self._prior, self._count, self._mean, self._m2,
+                                      self._floor)[0]
         if self._constant.size:
             z[self._constant] = 0.0
+        # the running statistics overflow too (a causal z-score pools the frame into them)
+        overflow = ~np.isfinite(z) | ~np.isfinite(self._ewma) | ~np.isfinite(self._m2)
+        if overflow.any():
+            for a, b in zip(state, before):
+                a[...] = b
+            raise InputError(f"CausalPreprocessor.step: channels {np.flatnonzero(overflow).tolist()} "
+                             f"of this frame are too large to normalise (their statistics "
+                             f"overflow); the frame was not taken into the stream")
         return z

@@ -43,6 +43,9 @@ class StreamingConfig:
             value = getattr(self, name)
             if not isinstance(value, (int, np.integer)) or value < 1:
                 raise ConfigError(f"StreamingConfig.{name} must be a positive integer, got {value!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) \
+                or self.seed < 0:
+            raise ConfigError(f"StreamingConfig.seed must be an integer >= 0, got {self.seed!r}")
 
 
 def window_dataset(recordings: dict[tuple[str, int], np.ndarray], events: Sequence[Event],
@@ -88,7 +91,14 @@ class StreamingPredictor:
         Platt probabilities: the stream needs p(give) every frame), overridden by
         ``model_params``. A window ends at the current frame, so even centred filters see no
         frame after "now"."""
+        if isinstance(subjects, str):
+            raise InputError(f"subjects must be a list of subject ids, got the string "
+                             f"{subjects!r} (for one subject: [{subjects!r}])")
         subjects = set(subjects)
+        unknown = sorted(subjects - {k[0] for k in corpus.recordings})
+        if unknown:
+            raise InputError(f"subjects {unknown} have no recordings in the corpus (it has "
+                             f"{sorted({k[0] for k in corpus.recordings})})")
         keys = sorted(k for k in corpus.recordings if k[0] in subjects)
         if not keys:
             raise InputError(f"no recordings for subjects {sorted(subjects)}")

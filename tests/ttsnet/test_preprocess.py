@@ -212,3 +212,33 @@ def test_streaming_step_rejects_a_frame_of_the_wrong_size():
     stream = CausalPreprocessor(make_preprocessor().fit(_recordings(0)))
     with pytest.raises(ValueError, match=r"expected a \(4,\) frame"):
         stream.step(np.zeros(5))
+
+
+@pytest.mark.parametrize("mode", ["global", "causal"])
+def test_a_frame_too_large_to_normalise_is_refused_and_leaves_the_stream_as_it_was(mode):
+    # channels of millimetre spread: 1e308 of them is beyond float64 once z-scored
+    pipe = make_preprocessor(mode=mode).fit([r * 1e-3 for r in _recordings(0)])
+    rec = np.nan_to_num(_recordings(9)[0]) * 1e-3
+    stream, fresh = CausalPreprocessor(pipe), CausalPreprocessor(pipe)
+    for frame in rec[:10]:
+        stream.step(frame), fresh.step(frame)
+    with pytest.raises(ValueError, match=r"channels \[0, 1, 2, 3\] of this frame are too large"):
+        stream.step(np.full(4, 1e308))
+    with pytest.raises(ValueError, match="expected a frame of numbers"):
+        stream.step(["a"] * 4)
+    np.testing.assert_array_equal([stream.step(f) for f in rec[10:20]],
+                                  [fresh.step(f) for f in rec[10:20]])
+
+
+@pytest.mark.parametrize("kwargs", [dict(prior_frames=float("nan")), dict(prior_frames=float("inf")),
+                                    dict(min_var=float("nan")), dict(prior_mean=[0.0, 1.0, 2.0])])
+def test_running_zscore_rejects_priors_it_cannot_pool(kwargs):
+    args = dict(prior_mean=0.0, prior_var=1.0, prior_frames=20.0) | kwargs
+    with pytest.raises(ValueError, match="running_zscore"):
+        running_zscore(np.ones((3, 2)), **args)
+
+
+def test_fill_last_initial_values_are_one_or_one_per_channel():
+    with pytest.raises(ValueError, match=r"fill_last: initial: expected one value or one per "
+                                         r"channel \(2\), got shape \(3,\)"):
+        fill_last(np.ones((3, 2)), [0.0, 1.0, 2.0])

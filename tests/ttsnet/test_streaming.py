@@ -83,3 +83,13 @@ def test_detection_metrics_count_lead_times_misses_and_false_alarms():
 def test_bad_streaming_configuration_is_rejected():
     with pytest.raises(ValueError, match="window must be a positive integer"):
         StreamingConfig(window=0)
+
+
+def test_training_subjects_must_be_a_list_of_subjects_the_corpus_records(corpus):
+    with pytest.raises(ValueError, match=r"subjects \['S99'\] have no recordings in the corpus"):
+        StreamingPredictor.fit(corpus, ["S02", "S99"], StreamingConfig(max_windows=10), **SMALL)
+    with pytest.raises(ValueError, match=r"a list of subject ids, got the string 'S02' "
+                                         r"\(for one subject: \['S02'\]\)"):
+        StreamingPredictor.fit(corpus, "S02", StreamingConfig(max_windows=10), **SMALL)
+    with pytest.raises(ValueError, match="StreamingConfig.seed must be an integer >= 0"):
+        StreamingConfig(seed=-1)
