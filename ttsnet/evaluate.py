@@ -44,7 +44,7 @@ from ttsnet.encoding import prefix_length
 from ttsnet.filters import LEAD_FRAMES
 from ttsnet.heads import FUSIONS, HEADS, tau_heads_problem
 from ttsnet.snn import STDP_RULES
-from ttsnet.model import PAPER_PARAMS, TTSNetClassifier
+from ttsnet.model import PAPER_PARAMS, TTSNetClassifier, candidate_counts
 from ttsnet.preprocess import EmptyChannelWarning, make_preprocessor
 from ttsnet.errors import ConfigError, InputError
 
@@ -149,8 +149,8 @@ class EvalConfig:
         unknown = [m for m in self.methods if m not in METHODS]
         if unknown:
             raise ConfigError(f"methods: unknown {unknown}; known: {sorted(METHODS)}")
-        if not self.taus:
-            raise ConfigError("taus: at least one tau is needed")
+        if isinstance(self.taus, (str, float, int)) or not self.taus:
+            raise ConfigError(f"taus: a tuple of at least one tau is needed, got {self.taus!r}")
         for tau in self.taus:
             prefix_length(1, tau)
         keys = [tau_key(t) for t in self.taus]
@@ -163,8 +163,9 @@ class EvalConfig:
         if self.reading == "paper" and self.i_stim != I_STIM:
             raise ConfigError("i_stim applies to the default reading; the paper reading "
                               "stimulates with the paper's 20 (section IV.B)")
-        if self.max_folds is not None and self.max_folds < 1:
-            raise ConfigError(f"max_folds must be >= 1 or None, got {self.max_folds}")
+        if self.max_folds is not None and (isinstance(self.max_folds, bool) or not isinstance(
+                self.max_folds, (int, np.integer)) or self.max_folds < 1):
+            raise ConfigError(f"max_folds must be an integer >= 1 or None, got {self.max_folds!r}")
         if self.reading not in READINGS:
             raise ConfigError(f"reading must be one of {READINGS}, got {self.reading!r}")
         if self.head not in HEADS:
@@ -185,8 +186,12 @@ class EvalConfig:
         if self.reading == "paper" and self.fusion != "feature":
             raise ConfigError("fusion='decision' needs the default reading (the paper reading's "
                               "head fuses features only)")
-        if self.feature_counts is not None and not all(
-                1 <= int(c) <= self.n_features for c in self.feature_counts):
+        for name in ("feature_counts", "bin_counts", "time_bin_counts"):
+            try:
+                candidate_counts(name, getattr(self, name), 1)
+            except InputError as error:
+                raise ConfigError(str(error)) from None
+        if self.feature_counts is not None and max(self.feature_counts) > self.n_features:
             raise ConfigError(f"feature_counts must lie in [1, n_features={self.n_features}], "
                               f"got {self.feature_counts}")
 
@@ -302,6 +307,11 @@ def auc(taus: Sequence[float], f1: Sequence[float]) -> float:
     """Area under the F1(tau) curve by the trapezoid rule, divided by the tau range (eq. (11)),
     so a method with F1 = 1 everywhere scores 1. With a single tau it is that F1."""
     taus, f1 = np.asarray(taus, float), np.asarray(f1, float)
+    if taus.ndim != 1 or taus.size == 0 or f1.shape != taus.shape:
+        raise InputError(f"auc needs one F1 per tau, got {taus.size} taus and f1 of shape "
+                         f"{f1.shape}")
+    if np.unique(taus).size != taus.size:
+        raise InputError(f"auc needs distinct taus, got {taus.tolist()}")
     if taus.size == 1:
         return float(f1[0])
     order = np.argsort(taus)

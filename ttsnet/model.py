@@ -225,6 +225,9 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
             prefix_length(1, float(tau))
         if self.head != "paper":
             check_fractions("objective_taus", self.objective_taus)
+        for name in ("bin_counts", "time_bin_counts", "feature_counts"):  # before any training
+            candidate_counts(name, getattr(self, name), 1)
+        frames_that_fit(self.t_ms, self.neurons_per_level)
         X = check_events(X, None, self.lead_in)
         self.classes_, y = encode_labels(y, len(X))
         if groups is not None and np.shape(groups) != (len(X),):
@@ -307,14 +310,10 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         ``bin_counts`` x of time spans in ``time_bin_counts`` x of (best-ranked) networks in
         ``feature_counts``."""
         n = len(self.feature_specs_)
-        counts = sorted({min(int(c), n) for c in (self.feature_counts or (n,))})
-        if counts[0] < 1:
-            raise InputError(f"feature_counts must be positive, got {self.feature_counts!r}")
-        spans = sorted({int(s) for s in (self.time_bin_counts or (1,))})
-        if spans[0] < 1:
-            raise InputError(f"time_bin_counts must be positive, got {self.time_bin_counts!r}")
+        counts = sorted({min(c, n) for c in candidate_counts("feature_counts", self.feature_counts, n)})
+        spans = candidate_counts("time_bin_counts", self.time_bin_counts, 1)
         views = []
-        for n_bins in sorted({int(b) for b in (self.bin_counts or (self.n_bins,))}):
+        for n_bins in candidate_counts("bin_counts", self.bin_counts, self.n_bins):
             for time_bins in spans:
                 descriptors = self._descriptors_of(responses, n_bins, time_bins)
                 width = n_bins * time_bins
@@ -610,6 +609,18 @@ def descriptors_of(spikes: list, t_end: np.ndarray, n_bins: int, axis: str = "ne
     network's ``time_bins * n_bins`` columns after another."""
     return np.concatenate([nhnf(batch, t_end, n_bins, axis, norm, time_bins) for batch in spikes],
                           axis=1)
+
+
+def candidate_counts(name: str, values: Sequence[int] | None, default: int) -> list[int]:
+    """The candidates of the parameter ``name`` (``None``: ``[default]``) as sorted distinct
+    positive integers, else a clear error (2.5 is not read as 2)."""
+    if values is None:
+        return [default]
+    values = list(values)
+    if not values or any(isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1
+                         for v in values):
+        raise InputError(f"{name} must be positive integers (or None), got {values!r}")
+    return sorted({int(v) for v in values})
 
 
 def check_events(X, n_channels: int | None, lead_in: int = 0) -> list[np.ndarray]:

@@ -191,6 +191,11 @@ def test_fewer_than_two_subjects_is_a_clear_error(small_corpus):
     (dict(taus=()), "at least one tau"),
     (dict(taus=(0.5, 0.5)), "each tau once"),
     (dict(taus=(0.1, 0.1000000001)), "each tau once"),
+    (dict(taus=0.5), "a tuple of at least one tau"),
+    (dict(max_folds=1.5), "max_folds must be an integer >= 1 or None, got 1.5"),
+    (dict(max_folds=True), "max_folds must be an integer"),
+    (dict(bin_counts=(0,)), r"bin_counts must be positive integers \(or None\), got \[0\]"),
+    (dict(time_bin_counts=(2.5,)), "time_bin_counts must be positive integers"),
 ])
 def test_bad_configuration_is_rejected(bad, message):
     with pytest.raises(ValueError, match=message):
@@ -230,3 +235,11 @@ def test_eval_command_reports_a_missing_corpus_in_one_line(tmp_path, capsys):
     assert code == 2
     err = capsys.readouterr().err
     assert "error" in err and "Traceback" not in err
+
+
+def test_the_f1_curve_area_needs_one_f1_per_distinct_tau():
+    with pytest.raises(ValueError, match="one F1 per tau, got 2 taus"):
+        auc([0.1, 0.5], [0.3])
+    with pytest.raises(ValueError, match="distinct taus"):
+        auc([0.5, 0.5], [0.3, 0.4])
+    assert auc([0.1, 0.5], [0.2, 0.4]) == pytest.approx(0.3)

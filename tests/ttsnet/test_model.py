@@ -427,3 +427,19 @@ def test_objective_fractions_the_head_is_not_trained_on_are_named_in_a_warning()
     with pytest.warns(UserWarning, match=r"objective_taus \[0.15, 0.3\] are not all among .* "
                                          r"the head is selected on \[0.3\]"):
         model.fit(X, y)
+
+
+
+@pytest.mark.parametrize("params, message", [
+    (dict(t_ms=4), r"t_ms = 4 ms window holds no frame of 5 ms"),
+    (dict(bin_counts=(0,)), "bin_counts must be positive integers"),
+    (dict(bin_counts=(2.5,)), "bin_counts must be positive integers"),
+    (dict(time_bin_counts=(0,)), "time_bin_counts must be positive integers"),
+    (dict(feature_counts=(0,)), "feature_counts must be positive integers")])
+def test_settings_that_would_fail_after_training_are_errors_before_any_network_is_trained(
+        params, message, monkeypatch):
+    X, y = toy_events(12)
+    model = TTSNetClassifier(**dict(FAST, **params))
+    monkeypatch.setattr(model, "_fit_networks", lambda *a: pytest.fail("trained first"))
+    with pytest.raises(ValueError, match=message):
+        model.fit(X, y)
