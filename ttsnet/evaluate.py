@@ -415,6 +415,12 @@ def evaluate(corpus: Corpus, config: EvalConfig = EvalConfig(), n_jobs: int = 1,
     start = time.perf_counter()
     labelled = labelled_subjects(corpus)
     subjects = labelled[: config.max_folds] if config.max_folds else labelled
+    givers = {e.subject for e in corpus.events if e.label == "give"}
+    no_give = [s for s in subjects if s not in givers]
+    if no_give:
+        warnings.warn(f"held-out subjects {no_give} have no give event: their give-F1 is "
+                      f"undefined and counts as 0 in the fold means (results.json lists them "
+                      f"under corpus.subjects_without_give_events)", UserWarning, stacklevel=2)
     fold_scores = run_folds(run_fold, corpus, subjects, config, n_jobs=n_jobs, backend=backend,
                             scheduler=scheduler, progress=progress)
     methods = {}
@@ -426,7 +432,8 @@ def evaluate(corpus: Corpus, config: EvalConfig = EvalConfig(), n_jobs: int = 1,
         "corpus": {"subjects": len(corpus.subjects), "recordings": len(corpus.recordings),
                    "channels": len(corpus.channels), "events": len(corpus.events),
                    "give": n_give, "keep": len(corpus.events) - n_give,
-                   "subjects_without_events": sorted(set(corpus.subjects) - set(labelled))},
+                   "subjects_without_events": sorted(set(corpus.subjects) - set(labelled)),
+                   "subjects_without_give_events": no_give},
         "config": {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(config).items()},
         "methods": methods,
         "runtime_s": round(time.perf_counter() - start, 3),

@@ -74,6 +74,18 @@ def test_taus_off_the_tenths_keep_a_column_each(small_corpus):
     assert hmm["auc"] == pytest.approx(auc(taus, [hmm["f1"][k] for k in keys]))
 
 
+def test_a_held_out_subject_without_give_events_is_named_in_a_warning_and_the_results(
+        small_corpus):
+    keeper = small_corpus.subjects[-1]
+    events = [e for e in small_corpus.events if e.subject != keeper or e.label == "keep"]
+    corpus = Corpus(small_corpus.rate_hz, small_corpus.channels, small_corpus.instruments, events,
+                    small_corpus.recordings)
+    with pytest.warns(UserWarning, match=rf"held-out subjects \['{keeper}'\] have no give event"):
+        results = evaluate(corpus, EvalConfig(methods=("hmm",), taus=(0.5, 1.0)))
+    assert results["corpus"]["subjects_without_give_events"] == [keeper]
+    assert results["methods"]["hmm"]["folds"][-1]["f1"] == {"0.5": 0.0, "1.0": 0.0}
+
+
 def test_a_subject_with_signals_but_no_events_is_never_held_out_and_is_reported(small_corpus):
     signals = next(iter(small_corpus.recordings.values())).signals
     silent = Recording("ZZ", 1, signals)
