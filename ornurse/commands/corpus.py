@@ -7,7 +7,7 @@ import json
 import time
 from pathlib import Path
 
-from ttsnet.corpus import load_corpus, save_corpus
+from ttsnet.corpus import EVENTS_FILE, META_FILE, SIGNALS_FILE, load_corpus, save_corpus
 from ornurse.commands import writable_dir, writable_file
 from ttsnet.errors import InputError
 
@@ -24,6 +24,8 @@ def register(subparsers) -> None:
     make.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     make.add_argument("--difficulty", default="default",
                       help="easy, default or hard (docs/CORPUS.md)")
+    make.add_argument("--force", action="store_true",
+                      help="overwrite the corpus files already in OUT_DIR")
     make.set_defaults(func=_make)
 
     check = sub.add_parser("check", help="validate a corpus and print its statistics")
@@ -52,6 +54,11 @@ def _make(args: argparse.Namespace) -> int:
     from or_env.surgeon import SurgeonConfig, SyntheticSurgeon  # app layer may use or_env
 
     t0 = time.perf_counter()
+    present = [name for name in (META_FILE, SIGNALS_FILE, EVENTS_FILE)
+               if (args.out_dir / name).exists()]
+    if present and not args.force:  # it may hold recordings of real people
+        raise InputError(f"{args.out_dir} already holds a corpus ({', '.join(present)}); pass "
+                         f"--force to overwrite it")
     config = SurgeonConfig(n_subjects=args.subjects, n_trials=args.trials,
                            difficulty=args.difficulty, seed=args.seed)
     corpus = SyntheticSurgeon(config).corpus()

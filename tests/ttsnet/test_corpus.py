@@ -464,6 +464,19 @@ def test_generated_overlap_or_outside_event_is_reported_on_its_line(tmp_path, st
 
 
 # ----------------------------------------------------------------------------- command line
+def test_cli_make_refuses_to_overwrite_a_corpus_unless_forced(tmp_path, capsys):
+    from ornurse.cli import main
+
+    d = tmp_path / "recorded"
+    d.mkdir()
+    (d / "events.csv").write_text("subject,trial,start_frame,end_frame,label,instrument\n")
+    assert main(["corpus", "make", str(d), "--subjects", "2", "--trials", "1"]) == 2
+    assert "already holds a corpus (events.csv); pass --force" in capsys.readouterr().err
+    assert (d / "events.csv").read_text().count("\n") == 1 and not (d / "meta.json").exists()
+    assert main(["corpus", "make", str(d), "--subjects", "2", "--trials", "1", "--force"]) == 0
+    assert load_corpus(d).subjects == ["S01", "S02"]
+
+
 def test_cli_make_check_plot_round_trip(tmp_path, capsys):
     from ornurse.cli import main
 
