@@ -334,6 +334,11 @@ class CausalPreprocessor:
         self.n_features = int(self.filler.n_features_in_)
         # found once here, not every frame: the step is on the streaming hot path
         self._constant = np.flatnonzero(self.normalizer.constant_)
+        # frames no larger than this cannot overflow: |z| <= 2e100 and the running sums of
+        # squares grow by at most 4e200 a frame (the smallest scale divides)
+        smallest = (float(np.min(self.normalizer.scale_)) if self.normalizer.mode == "global"
+                    else max(self.normalizer.min_std, 1e-6))
+        self._safe = 1e100 * min(1.0, smallest)
         self.reset()
 
     def reset(self) -> None:
@@ -357,20 +362,15 @@ class CausalPreprocessor:
         if x.shape != (self.n_features,):
             raise InputError(f"CausalPreprocessor.step: expected a ({self.n_features},) frame, "
                              f"got shape {x.shape}")
+        if np.fmax.reduce(np.abs(x)) <= self._safe:  # NaN-blind; an all-NaN frame is guarded
+            return self._advance(x)
         if np.isinf(x).any():
             raise InputError("CausalPreprocessor.step: frame contains inf")
+        # a frame this large may overflow the statistics: keep the state to restore it
         state = (self._last, self._ewma, self._started, self._count, self._mean, self._m2)
         before = [a.copy() for a in state]  # the kernels update the stream state in place
         with np.errstate(over="ignore", invalid="ignore"):
-            x = _fill_kernel(x[None, :], self._last)
-            x = _ewma_kernel(x, float(self.smoother.alpha), self._ewma, self._started)
-            if self.normalizer.mode == "global":
-                z = (x[0] - self.normalizer.mean_) / self.normalizer.scale_
-            else:
-                z = _running_z_kernel(x, self._prior, self._count, self._mean, self._m2,
-                                      self._floor)[0]
-        if self._constant.size:
-            z[self._constant] = 0.0
+            z = self._advance(x)
         # the running statistics overflow too (a causal z-score pools the frame into them)
         overflow = ~np.isfinite(z) | ~np.isfinite(self._ewma) | ~np.isfinite(self._m2)
         if overflow.any():
@@ -379,4 +379,15 @@ class CausalPreprocessor:
             raise InputError(f"CausalPreprocessor.step: channels {np.flatnonzero(overflow).tolist()} "
                              f"of this frame are too large to normalise (their statistics "
                              f"overflow); the frame was not taken into the stream")
+        return z
+
+    def _advance(self, x: np.ndarray) -> np.ndarray:
+        x = _fill_kernel(x[None, :], self._last)
+        x = _ewma_kernel(x, float(self.smoother.alpha), self._ewma, self._started)
+        if self.normalizer.mode == "global":
+            z = (x[0] - self.normalizer.mean_) / self.normalizer.scale_
+        else:
+            z = _running_z_kernel(x, self._prior, self._count, self._mean, self._m2, self._floor)[0]
+        if self._constant.size:
+            z[self._constant] = 0.0
         return z
