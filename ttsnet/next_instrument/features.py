@@ -30,7 +30,7 @@ from threadpoolctl import threadpool_limits
 
 from ttsnet.errors import InputError
 from ttsnet.next_instrument.ngram import RUN_CAP
-from ttsnet.next_instrument.sequences import request_ids
+from ttsnet.next_instrument.sequences import request_id_list, request_ids
 
 RECENT = 3  # last requests one-hot encoded (the Table 3 trigram, section V.D)
 COUNT_CAP = 4  # counts so far above this count as this many
@@ -52,7 +52,7 @@ def trial_features(ids: Sequence[int], n_instruments: int, position: int | None 
     only the last of those rows, (1, d), at a cost that stays linear in ``len(ids)`` (the robot
     asks this once per request during a trial)."""
     V = n_instruments
-    ids = request_ids(ids, V)
+    ids = request_id_list(ids, V)  # Python ints: the loop below reads them one by one
     n_rows = len(ids) + bool(final)
     out = np.zeros((1 if last_only else n_rows, n_features(V)))
     counts = np.zeros(V, dtype=np.int64)

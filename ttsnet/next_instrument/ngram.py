@@ -30,7 +30,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from ttsnet.errors import InputError
-from ttsnet.next_instrument.sequences import request_ids
+from ttsnet.next_instrument.sequences import request_id_list
 
 SMOOTHINGS = ("witten_bell", "kneser_ney", "backoff")
 RUN_CAP = 8  # run lengths above this count as this many
@@ -92,7 +92,7 @@ class NgramModel:
         """Count every request of every trial (``trials``: id sequences, 1..V)."""
         V, K = self.n_instruments, self.max_context
         for ids in trials:
-            ids = request_ids(ids, V).tolist()
+            ids = request_id_list(ids, V)
             padded = [0] * K + ids
             run = 0
             for t in range(len(ids)):
@@ -141,7 +141,7 @@ class NgramModel:
             return np.concatenate([self.proba_histories(histories[a:a + CHUNK], configs)
                                    for a in range(0, len(histories), CHUNK)], axis=1)
         V, n = self.n_instruments, len(histories)
-        request_ids([i for history in histories for i in history], V, "history ids")
+        request_id_list([i for history in histories for i in history], V, "history ids")
         K = max((c.context for c in configs), default=0)
         with_runs = sorted({c.context for c in configs if c.run_length})
         # per level k: raw counts, continuation counts, whether the context was seen (a row

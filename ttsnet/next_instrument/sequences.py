@@ -127,6 +127,15 @@ def validate_observations(X, y=None, groups=None
 def request_ids(ids: Sequence[int], n_instruments: int, what: str = "request ids") -> np.ndarray:
     """``ids`` (one trial's or history's instrument ids) as an int64 array, when each is a whole
     number in 1..``n_instruments``; else a clear error naming ``what``."""
+    return np.array(request_id_list(ids, n_instruments, what), dtype=np.int64)
+
+
+def request_id_list(ids: Sequence[int], n_instruments: int, what: str = "request ids") -> list[int]:
+    """:func:`request_ids` as a list of Python ints (what the per-request loops read)."""
+    if type(ids) is list and all(type(i) is int for i in ids):  # the common case, per request
+        if ids and (min(ids) < 1 or max(ids) > n_instruments):
+            raise InputError(f"{what} must lie in 1..{n_instruments}, got {min(ids)}..{max(ids)}")
+        return ids
     try:
         a = np.asarray(ids)
     except ValueError as error:  # ragged
@@ -134,7 +143,7 @@ def request_ids(ids: Sequence[int], n_instruments: int, what: str = "request ids
     if a.ndim != 1:
         raise InputError(f"{what} must be a flat sequence of instrument ids, got shape {a.shape}")
     if a.size == 0:
-        return a.astype(np.int64)
+        return []
     whole = np.issubdtype(a.dtype, np.integer) or (
         np.issubdtype(a.dtype, np.floating) and np.all(np.isfinite(a)) and np.all(a == np.round(a)))
     if a.dtype == np.bool_ or not whole:
@@ -142,7 +151,7 @@ def request_ids(ids: Sequence[int], n_instruments: int, what: str = "request ids
                          f"{a.dtype} values such as {a[:3].tolist()}")
     if a.min() < 1 or a.max() > n_instruments:
         raise InputError(f"{what} must lie in 1..{n_instruments}, got {a.min()}..{a.max()}")
-    return a.astype(np.int64)
+    return a.astype(np.int64).tolist()
 
 
 def integer_ids(X: np.ndarray, name: str) -> np.ndarray:
