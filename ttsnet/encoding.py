@@ -99,6 +99,8 @@ def encode(levels: np.ndarray, groups: np.ndarray, t_ms: int) -> np.ndarray:
 
 def prefix_length(n_frames: int, tau: float) -> int:
     """Frames observed at fraction ``tau`` of an event: ceil(tau * L), at least one."""
+    if isinstance(tau, np.ndarray) and tau.ndim == 0:
+        tau = tau.item()
     if isinstance(tau, bool) or not isinstance(tau, (int, float, np.integer, np.floating)) \
             or not 0.0 < tau <= 1.0:
         raise InputError(f"tau must lie in (0, 1], got {tau!r}")

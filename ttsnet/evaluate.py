@@ -271,7 +271,7 @@ class _TTSNetMethod:
             self._events = events
             self._scores = self.model.decision_at(events, self.taus, self.mode)
         if float(tau) not in self._scores:
-            self._scores[float(tau)] = self.model.decision_function(events, tau, self.mode)
+            self._scores[float(tau)] = self.model.decision_at(events, [tau], self.mode)[float(tau)]
         return self._scores[float(tau)]
 
     def predict_at(self, events, tau):

@@ -278,7 +278,11 @@ def _fit(build, params, rows: np.ndarray, labels: np.ndarray, n_blocks: int):
 def check_fractions(name: str, fractions: Sequence[float]) -> list[float]:
     """The parameter ``name``'s ``fractions`` of an event as floats: at least one, each in
     (0, 1]; checked before any training."""
-    values = [float(t) for t in fractions]
+    try:
+        values = [float(t) for t in fractions]
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be a sequence of fractions of an event in (0, 1], got "
+                         f"{fractions!r}") from None
     if not values:
         raise InputError(f"{name}: at least one fraction of an event, in (0, 1]")
     for t in values:
@@ -292,7 +296,8 @@ def _objective(taus, objective_taus) -> list[float]:
     if not len(objective_taus):
         raise InputError("objective_taus: at least one fraction to select the head on")
     chosen = [t for t in taus if any(abs(t - o) < 1e-9 for o in objective_taus)]
-    if len(chosen) < len(objective_taus) and len(taus) > 1:
+    missing = [o for o in objective_taus if not any(abs(t - o) < 1e-9 for t in taus)]
+    if missing and len(taus) > 1:
         warnings.warn(f"objective_taus {list(objective_taus)} are not all among the training "
                       f"fractions {taus}: the head is selected on {chosen or taus[:1]}",
                       UserWarning, stacklevel=4)

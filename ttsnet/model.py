@@ -616,6 +616,9 @@ def candidate_counts(name: str, values: Sequence[int] | None, default: int) -> l
     positive integers, else a clear error (2.5 is not read as 2)."""
     if values is None:
         return [default]
+    if isinstance(values, (str, bytes)) or not hasattr(values, "__iter__"):
+        raise InputError(f"{name} must be a sequence of positive integers (or None), got "
+                         f"{values!r}")
     values = list(values)
     if not values or any(isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1
                          for v in values):

@@ -95,6 +95,7 @@ def test_prefix_length_is_ceil_tau_times_length_at_least_one(n, tau, expected):
 
 @pytest.mark.parametrize("tau", [0.0, -0.1, 1.01, float("nan"), None, "0.5", True])
 def test_prefix_length_rejects_tau_outside_unit_interval_or_not_a_number(tau):
+    assert prefix_length(10, np.array(0.5)) == 5  # a numpy scalar array is a number
     with pytest.raises(ValueError, match="tau must lie in"):
         prefix_length(10, tau)
 

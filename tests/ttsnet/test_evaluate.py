@@ -208,6 +208,7 @@ def test_fewer_than_two_subjects_is_a_clear_error(small_corpus):
     (dict(max_folds=True), "max_folds must be an integer"),
     (dict(bin_counts=(0,)), r"bin_counts must be positive integers \(or None\), got \[0\]"),
     (dict(time_bin_counts=(2.5,)), "time_bin_counts must be positive integers"),
+    (dict(bin_counts=8), "bin_counts must be a sequence of positive integers"),
 ])
 def test_bad_configuration_is_rejected(bad, message):
     with pytest.raises(ValueError, match=message):

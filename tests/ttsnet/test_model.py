@@ -421,6 +421,12 @@ def test_an_empty_list_of_objective_fractions_is_a_clear_error_before_any_traini
             model.fit(X, y)
 
 
+def test_an_objective_fraction_given_twice_is_not_taken_for_a_missing_one(recwarn):
+    X, y = toy_events(12)
+    TTSNetClassifier(**dict(FAST, objective_taus=(0.3, 0.3))).fit(X, y)
+    assert not [w for w in recwarn if "objective_taus" in str(w.message)]
+
+
 def test_objective_fractions_the_head_is_not_trained_on_are_named_in_a_warning():
     X, y = toy_events(12)
     model = TTSNetClassifier(**dict(FAST, objective_taus=(0.15, 0.3)))
