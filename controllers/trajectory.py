@@ -249,10 +249,11 @@ class JointTrajectory:
             state = np.array((q, v, a, goal), dtype=float)
         except (TypeError, ValueError):
             state = None
-        positions = None if state is None else state[[0, 3]]
+        # the goal must lie in the joint range; the current position need not (a re-plan that
+        # reverses a fast joint can overshoot it, and ruckig plans back from there)
         if state is None or state.shape != (4, self._low.size) or not np.isfinite(state).all() \
-                or (positions < self._low).any() or (positions > self._high).any():
-            self._check_q(goal, "goal"), self._check_q(q, "position")
+                or (state[3] < self._low).any() or (state[3] > self._high).any():
+            self._check_q(goal, "goal"), self._check_vector(q, "position")
             self._check_vector(v, "velocity"), self._check_vector(a, "acceleration")
         return state
 

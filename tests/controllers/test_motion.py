@@ -261,10 +261,8 @@ def test_trajectory_rejects_goals_outside_the_joint_range():
 
 def test_trajectory_plan_rejects_a_bad_current_state_time_or_slow_with_an_input_error():
     traj, z, goal = JointTrajectory(), np.zeros(6), np.full(6, 0.5)
-    for args, message in [((0.0, np.zeros(5), z, z), r"position must be 6 finite angles"),
-                          ((0.0, np.zeros(7), z, z), r"position must be 6 finite angles"),
-                          ((0.0, [0, 0, 4.0, 0, 0, 0], z, z), r"position \[0.0, 0.0, 4.0, 0.0, 0.0, "
-                                                             r"0.0\] lies outside the joint range"),
+    for args, message in [((0.0, np.zeros(5), z, z), r"position must be 6 finite numbers"),
+                          ((0.0, np.zeros(7), z, z), r"position must be 6 finite numbers"),
                           ((0.0, z, 0.0, z), r"velocity must be 6 finite numbers \(one per joint\), got 0.0"),
                           ((0.0, z, z, [np.nan] * 6), r"acceleration must be 6 finite numbers"),
                           ((float("nan"), z, z, z), r"t must be a finite time \(s\), got nan")]:
@@ -276,6 +274,10 @@ def test_trajectory_plan_rejects_a_bad_current_state_time_or_slow_with_an_input_
     with pytest.raises(InputError, match="slow must lie in"):
         traj.plan(0.0, z, z, z, goal, slow=float("nan"))
     assert traj.plan(0.0, z, z, z, goal) > 0 and not traj.finished(0.1) and traj.finished(10.0)
+    # a fast reversal may carry the elbow past its range: the plan back from there still works
+    assert traj.plan(0.0, [0, 0, 3.2, 0, 0, 0], z, z, goal) > 0
+    with pytest.raises(InputError, match=r"goal \[0.0, 0.0, 4.0, 0.0, 0.0, 0.0\] lies outside"):
+        traj.plan(0.0, z, z, z, [0, 0, 4.0, 0, 0, 0])
 
 
 def test_every_leg_that_ends_has_a_transition_and_an_unconditional_last_row():
