@@ -144,9 +144,7 @@ def request_id_list(ids: Sequence[int], n_instruments: int, what: str = "request
         raise InputError(f"{what} must be a flat sequence of instrument ids, got shape {a.shape}")
     if a.size == 0:
         return []
-    whole = np.issubdtype(a.dtype, np.integer) or (
-        np.issubdtype(a.dtype, np.floating) and np.all(np.isfinite(a)) and np.all(a == np.round(a)))
-    if a.dtype == np.bool_ or not whole:
+    if not whole_numbers(a):
         raise InputError(f"{what} must be whole numbers (instrument ids 1..{n_instruments}), got "
                          f"{a.dtype} values such as {a[:3].tolist()}")
     if a.min() < 1 or a.max() > n_instruments:
@@ -154,13 +152,18 @@ def request_id_list(ids: Sequence[int], n_instruments: int, what: str = "request
     return a.astype(np.int64).tolist()
 
 
+def whole_numbers(a: np.ndarray) -> bool:
+    """Every value of ``a`` a whole number: an integer dtype, or finite real floats without a
+    fraction (not bools, not complex numbers)."""
+    return bool(np.issubdtype(a.dtype, np.integer) or (
+        np.issubdtype(a.dtype, np.floating) and np.all(np.isfinite(a)) and np.all(a == np.round(a))))
+
+
 def integer_ids(X: np.ndarray, name: str) -> np.ndarray:
     """``X`` as int64 when every value is a whole number >= 0, else a clear error."""
-    if not np.issubdtype(X.dtype, np.integer):
-        if not np.issubdtype(X.dtype, np.number) or not np.all(np.isfinite(X)) \
-                or np.any(X != np.round(X)):
-            raise InputError(f"{name} must hold integer instrument ids (0 = none); found "
-                             f"non-integer or non-finite values")
+    if not whole_numbers(X):
+        raise InputError(f"{name} must hold integer instrument ids (0 = none); found "
+                         f"non-integer or non-finite values")
     X = X.astype(np.int64)
     if X.size and X.min() < 0:
         raise InputError(f"Negative values in data: {name} holds a negative instrument id "
