@@ -50,8 +50,7 @@ from sklearn.utils._param_validation import Interval
 from sklearn.utils.validation import check_is_fitted
 
 from ttsnet.baselines.inputs import check_events, observed_prefixes
-from ttsnet.sklearn_api import encode_labels, give_labels, positive_score
-from ttsnet.sklearn_api import event_list_tags
+from ttsnet.sklearn_api import encode_labels, event_list_tags, give_labels, positive_score
 from ttsnet.hmm_logging import quiet_hmmlearn
 from ttsnet.report import jsonable
 from ttsnet.errors import InputError

@@ -55,8 +55,7 @@ from sklearn.utils._param_validation import Interval
 from sklearn.utils.validation import check_is_fitted
 
 from ttsnet.baselines.inputs import check_events, observed_prefixes
-from ttsnet.sklearn_api import encode_labels, give_labels, positive_score
-from ttsnet.sklearn_api import event_list_tags
+from ttsnet.sklearn_api import encode_labels, event_list_tags, give_labels, positive_score
 from ttsnet.errors import InputError
 
 FEATURE_NAMES = ("MO", "AM", "FQ", "MIN", "MAX", "AMP", "DUR", "SLO", "INT1", "INT2", "MEAN")

@@ -54,9 +54,8 @@ from sklearn.utils._param_validation import HasMethods, Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
 
 from ttsnet.baselines.inputs import check_events
-from ttsnet.sklearn_api import encode_labels, give_labels, positive_score
+from ttsnet.sklearn_api import encode_labels, event_list_tags, give_labels, positive_score
 from ttsnet.encoding import prefix_length
-from ttsnet.sklearn_api import event_list_tags
 from ttsnet.model import PARTIAL_MODES
 from ttsnet.errors import InputError
 
