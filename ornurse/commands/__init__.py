@@ -56,25 +56,33 @@ def comma_ints(text: str) -> tuple[int, ...]:
 
 
 def writable_dir(text: str) -> Path:
-    """A directory, created if missing, in which a file can really be written (an argparse type).
+    """A directory that exists or can be created, and in which a file can really be written (an
+    argparse type).
 
-    The check writes and deletes a temporary file, so permissions, read-only mounts and a file in
-    the way all fail here, before any work starts, not after it.
+    Nothing is created here: a command that fails later (a bad option, a bad corpus) leaves no
+    empty directory behind; the command creates it when it writes. The check writes and deletes a
+    temporary file in the directory, or in its nearest existing parent, so permissions, read-only
+    mounts and a file in the way all fail here, before any work starts, not after it.
     """
     path = Path(text)
     if path.exists() and not path.is_dir():
         raise argparse.ArgumentTypeError(f"{path} exists and is not a directory")
+    existing = path
+    while not existing.exists() and existing.parent != existing:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise argparse.ArgumentTypeError(f"cannot create {path}: {existing} is not a directory")
     try:
-        path.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryFile(dir=path):
+        with tempfile.TemporaryFile(dir=existing):
             pass
     except OSError as exc:
-        raise argparse.ArgumentTypeError(f"cannot write into {path}: {exc.strerror or exc}") from None
+        raise argparse.ArgumentTypeError(f"cannot write into {existing}: {exc.strerror or exc}") from None
     return path
 
 
 def writable_file(text: str) -> Path:
-    """A file path in a writable directory (created if missing), not a directory itself."""
+    """A file path in a writable directory (see :func:`writable_dir`; not created here), not a
+    directory itself."""
     path = Path(text)
     if path.is_dir():
         raise argparse.ArgumentTypeError(f"{path} is a directory; expected a file name")

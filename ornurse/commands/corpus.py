@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 from ttsnet.corpus import EVENTS_FILE, META_FILE, SIGNALS_FILE, load_corpus, save_corpus
-from ornurse.commands import writable_dir, writable_file
+from ornurse.commands import positive_int, writable_dir, writable_file
 from ttsnet.errors import InputError
 
 
@@ -19,8 +19,10 @@ def register(subparsers) -> None:
 
     make = sub.add_parser("make", help="write the synthetic surgeon's corpus")
     make.add_argument("out_dir", type=writable_dir, metavar="OUT_DIR")
-    make.add_argument("--subjects", type=int, default=12, help="number of subjects (default 12)")
-    make.add_argument("--trials", type=int, default=5, help="trials per subject (default 5)")
+    make.add_argument("--subjects", type=positive_int, default=12,
+                      help="number of subjects (default 12)")
+    make.add_argument("--trials", type=positive_int, default=5,
+                      help="trials per subject (default 5)")
     make.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     make.add_argument("--difficulty", default="default",
                       help="easy, default or hard (docs/CORPUS.md)")

@@ -57,10 +57,20 @@ def test_eval_refuses_an_unwritable_output_before_reading_the_corpus(tmp_path, c
     assert "argument --out" in capsys.readouterr().err
 
 
-def test_writable_dir_creates_the_directory_and_writable_file_its_parent(tmp_path):
-    assert writable_dir(str(tmp_path / "a" / "b")).is_dir()
+def test_writable_dir_and_writable_file_accept_missing_directories_and_create_none(tmp_path):
+    assert writable_dir(str(tmp_path / "a" / "b")) == tmp_path / "a" / "b"
     assert writable_file(str(tmp_path / "c" / "r.json")) == tmp_path / "c" / "r.json"
-    assert (tmp_path / "c").is_dir()
+    assert sorted(tmp_path.iterdir()) == []
+
+
+def test_a_corpus_make_that_fails_leaves_no_output_directory(tmp_path, capsys):
+    with pytest.raises(SystemExit) as done:
+        main(["corpus", "make", str(tmp_path / "new"), "--subjects", "0"])
+    assert done.value.code == 2
+    assert "--subjects: expected an integer >= 1, got '0'" in capsys.readouterr().err
+    assert not (tmp_path / "new").exists()
+    assert main(["corpus", "make", str(tmp_path / "new"), "--difficulty", "medium"]) != 0
+    assert not (tmp_path / "new").exists()
 
 
 @pytest.mark.parametrize("make", [writable_dir, writable_file])
