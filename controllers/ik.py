@@ -13,8 +13,6 @@ every solve is checked: a target the arm cannot reach within the tolerances rais
 
 from __future__ import annotations
 
-import math
-import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -22,6 +20,7 @@ import mink
 import mujoco
 import numpy as np
 import qpsolvers
+from ttsnet.checks import is_int, is_real
 from ttsnet.errors import ConfigError, InputError
 
 
@@ -46,14 +45,13 @@ class IKConfig:
     def __post_init__(self) -> None:
         # written as "not x > 0", never "x <= 0": NaN must fail the check, not pass it
         n = self.max_iterations
-        if isinstance(n, bool) or not isinstance(n, numbers.Integral) or not n >= 1:
+        if not is_int(n, low=1):
             raise ConfigError(f"IKConfig.max_iterations must be an integer >= 1, got {n!r}")
         for name, strict in (("dt", True), ("position_tolerance", True),
                              ("orientation_tolerance", True), ("damping", False),
                              ("lm_damping", False), ("limit_margin", False)):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, numbers.Real) \
-                    or not math.isfinite(value) or not (value > 0 if strict else value >= 0):
+            if not is_real(value) or not (value > 0 if strict else value >= 0):
                 raise ConfigError(f"IKConfig.{name} must be a finite number {'>' if strict else '>='} 0, "
                                   f"got {value!r}")
         if self.solver not in qpsolvers.available_solvers:

@@ -42,6 +42,7 @@ import numpy as np
 
 from controllers.actions import ASK, CANCEL, NOOP, PREPARE, PRESENT, fetch, park, stage
 from controllers.handover import PHASE_NAMES
+from ttsnet.checks import first_difference
 from ttsnet.errors import ConfigError, InputError
 
 _PHASE = {name: i for i, name in enumerate(PHASE_NAMES)}
@@ -181,8 +182,8 @@ def _check_models(policy, instruments: Sequence[str], channels: Sequence[str] | 
         raise InputError(f"the turn-taking model reads {turn.n_channels} cue channels, the "
                          f"environment gives {count}: another channel layout")
     known = getattr(turn, "channels", None)
-    if names is not None and known is not None and list(known) != names:
-        j = next(j for j, (a, b) in enumerate(zip(known, names)) if a != b)
+    j = None if names is None or known is None else first_difference(list(known), names)
+    if j is not None:  # the counts agree, so j indexes both
         raise InputError(f"the turn-taking model's cue channel {j} is {known[j]!r}, the "
                          f"environment's is {names[j]!r}: another channel layout")
 

@@ -17,11 +17,11 @@ Units: radians, seconds.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 from ruckig import InputParameter, Result, Ruckig, RuckigError, Synchronization, Trajectory
+from ttsnet.checks import is_real
 from ttsnet.errors import ConfigError, InputError
 
 _TWO_PI = 2.0 * np.pi
@@ -97,9 +97,6 @@ CAUTIOUS_SCALE = MotionScale(velocity=0.5, acceleration=0.6, jerk=0.6)
 _PLAN_FIELDS = ("max_velocity", "max_acceleration", "max_jerk", "current_position",
                 "current_velocity", "current_acceleration", "target_position", "target_velocity",
                 "target_acceleration")
-# Real numbers a time or a speed scale may be; concrete types, as plan() runs dozens of times a
-# handover and an isinstance on numbers.Real (an ABC) costs more than the rest of the check
-_REAL = (int, float, np.integer, np.floating)
 
 
 class JointTrajectory:
@@ -150,9 +147,9 @@ class JointTrajectory:
         ``slow`` in (0, 1] scales the joint speed limits; a state faster than that is braked first.
         """
         q, v, a, goal = self._check_state(q, v, a, goal)
-        if isinstance(t, bool) or not isinstance(t, _REAL) or not math.isfinite(t):
+        if not is_real(t):
             raise InputError(f"JointTrajectory.plan: t must be a finite time (s), got {t!r}")
-        if isinstance(slow, bool) or not isinstance(slow, _REAL) or not 0.0 < slow <= 1.0:
+        if not is_real(slow) or not 0.0 < slow <= 1.0:
             raise InputError(f"JointTrajectory.plan: slow must lie in (0, 1], got {slow!r}")
         inp = self._input
         inp.max_velocity = (self._vmax * slow).tolist()

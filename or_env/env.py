@@ -63,8 +63,6 @@ the surgeon is waiting, and the frames until the next request starts.
 
 from __future__ import annotations
 
-import math
-import numbers
 import os
 import sys
 import time
@@ -90,6 +88,7 @@ from or_env.speech import SpeechConfig, SpeechRecogniser
 from or_env.surgeon import SurgeonConfig, SyntheticSurgeon
 from or_env.surgeon_figure import FigureConfig, SurgeonFigure
 from or_env.timeline import SurgeonTimeline
+from ttsnet.checks import first_difference, is_int, is_real
 from ttsnet.corpus import load_corpus
 from ttsnet.errors import ConfigError, CorpusError, InputError
 
@@ -122,13 +121,12 @@ class EnvConfig:
     def __post_init__(self) -> None:
         for name in ("window", "trial_cache", "waiting_chunk"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            if not is_int(value, low=1):
                 raise ConfigError(f"EnvConfig.{name} must be a positive integer, got {value!r}")
         for name, least, strict in (("wrong_delivery_penalty", 0.0, False),
                                     ("capture_radius", 0.0, True), ("max_wait_s", 0.0, True)):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) \
-                    or not math.isfinite(value) or value < least or (strict and value == least):
+            if not is_real(value) or value < least or (strict and value == least):
                 raise ConfigError(f"EnvConfig.{name} must be a finite number "
                                   f"{'>' if strict else '>='} {least:g}, got {value!r}")
         for name in ("handover_low", "handover_high"):
@@ -180,8 +178,7 @@ class ScrubNurseEnv(gym.Env):
         if camera not in CAMERAS:
             raise InputError(f"camera must be one of {CAMERAS}, got {camera!r}")
         for name, value in (("width", width), ("height", height)):
-            # numpy integers are integers here; a bool is not a size
-            if isinstance(value, bool) or not isinstance(value, numbers.Integral) or not value > 0:
+            if not is_int(value, low=1):
                 raise InputError(f"{name} must be a positive integer (pixels), got {value!r}")
         width, height = int(width), int(height)
         self.config, self.render_mode = config, render_mode
@@ -308,11 +305,10 @@ class ScrubNurseEnv(gym.Env):
         ones it was built for, names and order; nothing changes unless the new source is valid."""
         corpus = None if path is None else self._load_corpus(path)
         channels = list(corpus.channels) if corpus is not None else list(CHANNEL_NAMES)
-        if channels != list(self.channels):
+        ours = list(self.channels)
+        j = first_difference(channels, ours)
+        if j is not None:
             source = f"corpus {str(path)!r}" if corpus is not None else "the synthetic surgeon"
-            ours = list(self.channels)
-            j = next((j for j, (a, b) in enumerate(zip(channels, ours)) if a != b),
-                     min(len(channels), len(ours)))
             raise InputError(f"reset: {source} has {len(channels)} cue channels, channel {j} "
                              f"{channels[j] if j < len(channels) else None!r}; the observation "
                              f"space was built for {len(ours)}, channel {j} "
@@ -344,8 +340,7 @@ class ScrubNurseEnv(gym.Env):
         trial = options.get("trial")
         if trial is None:
             trial = trials[int(self.np_random.integers(len(trials)))]
-        elif isinstance(trial, bool) or not isinstance(trial, (int, np.integer)) \
-                or trial not in trials:
+        elif not is_int(trial) or trial not in trials:
             raise InputError(f"reset: subject {subject!r} has no trial {trial!r}; it has {trials}")
         if self._corpus is None:
             recording, events, said = self._synthetic_trial(subject, trial)

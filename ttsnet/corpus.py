@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Callable, Iterable
 
 import numpy as np
+from ttsnet.checks import is_int, is_real
 from ttsnet.errors import CorpusError
 
 LABELS = ("keep", "give")  # class index 0 = keep (turn-keeping), 1 = give (turn-giving)
@@ -228,8 +229,7 @@ def _check_subject_id(subject, where: str) -> None:
 
 
 def _check_meta(rate_hz, channels, instruments, where: str) -> None:
-    if isinstance(rate_hz, bool) or not isinstance(rate_hz, (int, float)) \
-            or not math.isfinite(rate_hz) or rate_hz <= 0:
+    if not is_real(rate_hz) or rate_hz <= 0:
         raise CorpusError(f"{where}: field 'rate_hz': expected a positive number, got {rate_hz!r}")
     # channels may be empty: an events-only corpus (request sequences, no sensor streams)
     for name, values in (("channels", channels), ("instruments", instruments)):
@@ -250,7 +250,7 @@ def _check_events(events: list[Event], instruments, lengths: dict | None,
     """Labels, instruments, frame ranges, overlaps and (if lengths given) the signal extent."""
     known = set(instruments)
     for i, e in enumerate(events):
-        if isinstance(e.trial, bool) or not isinstance(e.trial, (int, np.integer)):
+        if not is_int(e.trial):
             raise CorpusError(f"{where(i)}: field 'trial': expected an integer, got {e.trial!r}")
         if e.start < 0:
             raise CorpusError(f"{where(i)}: field 'start_frame': must be >= 0, got {e.start}")

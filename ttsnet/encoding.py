@@ -21,6 +21,7 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
+from ttsnet.checks import is_int, is_real
 from ttsnet.errors import ConfigError, InputError
 
 
@@ -36,7 +37,7 @@ def level_neurons(n_levels: int, neurons_per_level: int, n_exc: int, seed: int,
     """The neuron groups: (n_levels x neurons_per_level) int32 excitatory indices."""
     for name, value in (("n_levels", n_levels), ("neurons_per_level", neurons_per_level),
                         ("n_exc", n_exc)):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        if not is_int(value, low=1):
             raise InputError(f"{name} must be an integer >= 1, got {value!r}")
     if n_levels * neurons_per_level > n_exc:
         raise InputError(
@@ -101,7 +102,6 @@ def prefix_length(n_frames: int, tau: float) -> int:
     """Frames observed at fraction ``tau`` of an event: ceil(tau * L), at least one."""
     if isinstance(tau, np.ndarray) and tau.ndim == 0:
         tau = tau.item()
-    if isinstance(tau, bool) or not isinstance(tau, (int, float, np.integer, np.floating)) \
-            or not 0.0 < tau <= 1.0:
+    if not is_real(tau) or not 0.0 < tau <= 1.0:
         raise InputError(f"tau must lie in (0, 1], got {tau!r}")
     return max(1, int(np.ceil(tau * n_frames - 1e-9)))

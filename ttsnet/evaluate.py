@@ -39,6 +39,7 @@ from ttsnet.baselines.hmm import hmm_method
 from ttsnet.baselines.ishii import ishii_method
 from ttsnet.baselines.rf_stats import rf_stats_method
 from ttsnet.baselines.snn_png import snn_png_method
+from ttsnet.checks import is_int
 from ttsnet.corpus import Corpus
 from ttsnet.encoding import prefix_length
 from ttsnet.filters import LEAD_FRAMES
@@ -163,8 +164,7 @@ class EvalConfig:
         if self.reading == "paper" and self.i_stim != I_STIM:
             raise ConfigError("i_stim applies to the default reading; the paper reading "
                               "stimulates with the paper's 20 (section IV.B)")
-        if self.max_folds is not None and (isinstance(self.max_folds, bool) or not isinstance(
-                self.max_folds, (int, np.integer)) or self.max_folds < 1):
+        if self.max_folds is not None and not is_int(self.max_folds, low=1):
             raise ConfigError(f"max_folds must be an integer >= 1 or None, got {self.max_folds!r}")
         if self.reading not in READINGS:
             raise ConfigError(f"reading must be one of {READINGS}, got {self.reading!r}")

@@ -42,6 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import correlate1d
 from sklearn.feature_selection import chi2
+from ttsnet.checks import is_int
 from ttsnet.errors import ConfigError, InputError
 
 FILTERS: tuple[str, ...] = ("identity", "sobel", "canny", "log", "gabor_1", "gabor_2")
@@ -148,8 +149,7 @@ class FeatureSpec:
 
     def __post_init__(self) -> None:
         _check_name(self.filter)
-        if isinstance(self.channel, bool) or not isinstance(self.channel, (int, np.integer)) \
-                or self.channel < 0:
+        if not is_int(self.channel, low=0):
             raise ConfigError(f"FeatureSpec.channel must be a non-negative integer, got {self.channel!r}")
 
     def name(self, channels) -> str:
@@ -269,7 +269,7 @@ def select_features(segments, labels, channels, m: int = 10, *, n_levels: int = 
     ``one_per_channel``: keep only each channel's best filter (issue 11: the six filters of one
     channel are strongly correlated, so the top m would otherwise crowd onto few channels).
     ``ranking``: passed to :func:`rank_features` (``causal``, ``lead_in``, ``prefix_taus``)."""
-    if not isinstance(m, (int, np.integer)) or m < 1:
+    if not is_int(m, low=1):
         raise InputError(f"select_features: m must be a positive integer, got {m!r}")
     ranked = rank_features(segments, labels, channels, n_levels=n_levels, **ranking)
     if one_per_channel:

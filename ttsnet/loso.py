@@ -13,6 +13,7 @@ import contextlib
 import os
 from typing import Any, Callable, Sequence
 
+from ttsnet.checks import is_int
 from ttsnet.errors import ConfigError, InputError
 from ttsnet.progress import progress_bar
 
@@ -31,7 +32,7 @@ def split_subjects(subjects: Sequence[str], held_out: str) -> tuple[list[str], l
 
 def resolve_jobs(n_jobs: int) -> int:
     """joblib's convention: ``n_jobs >= 1`` workers, ``-1`` one per core, ``-2`` all but one, ..."""
-    if not isinstance(n_jobs, (int,)) or isinstance(n_jobs, bool) or n_jobs == 0:
+    if not is_int(n_jobs) or n_jobs == 0:
         raise ConfigError(f"n_jobs must be a non-zero integer (-1 = every core), got {n_jobs!r}")
     cores = os.cpu_count() or 1
     return n_jobs if n_jobs > 0 else max(1, cores + 1 + n_jobs)

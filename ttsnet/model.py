@@ -51,6 +51,7 @@ from sklearn.utils.metaestimators import available_if
 from sklearn.utils.validation import check_is_fitted
 
 from ttsnet import filters
+from ttsnet.checks import is_int
 from ttsnet.classifiers import CLASSIFIERS, best_params, fit_classifier
 from ttsnet.encoding import MAPPINGS, encode, frames_that_fit, level_neurons, prefix_length
 from ttsnet.errors import InputError
@@ -620,8 +621,7 @@ def candidate_counts(name: str, values: Sequence[int] | None, default: int) -> l
         raise InputError(f"{name} must be a sequence of positive integers (or None), got "
                          f"{values!r}")
     values = list(values)
-    if not values or any(isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1
-                         for v in values):
+    if not values or not all(is_int(v, low=1) for v in values):
         raise InputError(f"{name} must be positive integers (or None), got {values!r}")
     return sorted({int(v) for v in values})
 

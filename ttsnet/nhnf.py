@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
+from ttsnet.checks import is_int
 from ttsnet.errors import InputError
 
 AXES = ("neuron", "time")
@@ -78,9 +79,9 @@ def nhnf(batch, t_end, n_bins: int, axis: str = "neuron", norm: str = "total",
     ``norm``: "window" (spikes per ms of the window) or "total" (fractions of the window's spikes).
     ``time_bins``: equal spans of the window, each binned over the neurons (span-major columns).
     """
-    if not isinstance(n_bins, (int, np.integer)) or n_bins < 1:
+    if not is_int(n_bins, low=1):
         raise InputError(f"n_bins must be a positive integer, got {n_bins!r}")
-    if not isinstance(time_bins, (int, np.integer)) or time_bins < 1:
+    if not is_int(time_bins, low=1):
         raise InputError(f"time_bins must be a positive integer, got {time_bins!r}")
     if time_bins > 1 and axis != "neuron":
         raise InputError(f"time_bins > 1 needs axis='neuron' (the time axis is binned already), "

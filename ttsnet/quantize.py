@@ -12,6 +12,7 @@ import numpy as np
 from sklearn.base import BaseEstimator, TransformerMixin, _fit_context
 from sklearn.utils._param_validation import Interval
 from sklearn.utils.validation import check_is_fitted
+from ttsnet.checks import is_int
 from ttsnet.errors import InputError
 from ttsnet.sklearn_api import check_frames
 
@@ -27,8 +28,7 @@ def quantize(x: np.ndarray, low: np.ndarray, high: np.ndarray, n_levels: int) ->
     constant feature (``high == low``) has no spread to divide by: every value maps to the
     middle level, so the feature carries no information instead of raising or dividing by zero.
     """
-    if isinstance(n_levels, bool) or not isinstance(n_levels, (int, np.integer)) \
-            or not 2 <= n_levels <= MAX_LEVELS:
+    if not is_int(n_levels, low=2, high=MAX_LEVELS):
         raise InputError(f"n_levels must be an integer in [2, {MAX_LEVELS}] (int16 levels), "
                          f"got {n_levels!r}")
     x, low, high = (np.asarray(a, dtype=np.float64) for a in (x, low, high))

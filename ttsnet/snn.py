@@ -31,6 +31,7 @@ from pathlib import Path
 import numba
 import numpy as np
 
+from ttsnet.checks import is_int
 from ttsnet import snn_kernels as K
 from ttsnet.errors import ConfigError, InputError
 
@@ -116,8 +117,7 @@ class SNNConfig:
         for name, low in (("n_exc", 0), ("n_inh", 0), ("n_synapses", 0), ("max_delay_ms", 1),
                           ("t_ms", 1), ("n_presentations", 1)):
             value = getattr(self, name)
-            if not (isinstance(value, (int, np.integer)) and not isinstance(value, bool)
-                    and value >= low):
+            if not is_int(value, low=low):
                 raise ConfigError(f"SNNConfig.{name} must be an integer >= {low}, got {value!r}")
         if self.n_exc + self.n_inh < 1:
             raise ConfigError("SNNConfig.n_exc + n_inh must be >= 1, got 0 neurons")
@@ -269,7 +269,7 @@ class SpikeBatch:
         return len(self.offsets) - 1
 
     def _check(self, i: int) -> int:
-        if not (isinstance(i, (int, np.integer)) and -len(self) <= i < len(self)):
+        if not is_int(i, low=-len(self), high=len(self) - 1):
             raise InputError(f"SpikeBatch: input index {i!r} outside [0, {len(self)})")
         return int(i) % len(self)
 
@@ -385,7 +385,7 @@ class SpikingNetwork:
         ``[1, max_delay_ms]``, weights ``w_exc`` / ``w_inh``."""
         if not isinstance(config, SNNConfig):
             raise InputError(f"build: config must be an SNNConfig, got {type(config).__name__}")
-        if not (isinstance(seed, (int, np.integer)) and not isinstance(seed, bool) and seed >= 0):
+        if not is_int(seed, low=0):
             raise InputError(f"build: seed must be an integer >= 0, got {seed!r}")
         rng = np.random.default_rng(int(seed))
         n, s, n_exc = config.n_neurons, config.n_synapses, config.n_exc
@@ -429,7 +429,7 @@ class SpikingNetwork:
         """Frozen-weight run of each input for ``t_ms`` (default ``config.t_ms``) ms, every input
         from :meth:`initial_state`, the whole batch in one parallel numba call."""
         t_ms = self.config.t_ms if t_ms is None else t_ms
-        if not (isinstance(t_ms, (int, np.integer)) and not isinstance(t_ms, bool) and t_ms >= 1):
+        if not is_int(t_ms, low=1):
             raise InputError(f"simulate: t_ms must be an integer >= 1 ms, got {t_ms!r}")
         t_ms = int(t_ms)
         ptr, ev_t, ev_n = _pack_stimuli(stimuli, self.n_neurons, t_ms)
@@ -477,12 +477,11 @@ class SpikingNetwork:
         cfg = self.config
         n_pres = cfg.n_presentations if n_presentations is None else n_presentations
         for name, value in (("n_presentations", n_pres), ("snapshot_every", snapshot_every)):
-            if not (isinstance(value, (int, np.integer)) and not isinstance(value, bool)
-                    and value >= 1):
+            if not is_int(value, low=1):
                 raise InputError(f"train: {name} must be an integer >= 1, got {value!r}")
         n_pres = int(n_pres)
         seed = (self.seed or 0) if seed is None else seed
-        if not (isinstance(seed, (int, np.integer)) and not isinstance(seed, bool) and seed >= 0):
+        if not is_int(seed, low=0):
             raise InputError(f"train: seed must be an integer >= 0, got {seed!r}")
         ptr, ev_t, ev_n = _pack_stimuli(stimuli, self.n_neurons, cfg.t_ms)
         order = presentation_order(len(ptr) - 1, n_pres, np.random.default_rng([int(seed), 1]))

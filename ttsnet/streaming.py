@@ -19,6 +19,7 @@ from typing import Sequence
 
 import numpy as np
 
+from ttsnet.checks import is_int
 from ttsnet.corpus import Corpus, Event
 from ttsnet.model import PAPER_PARAMS, TTSNetClassifier
 from ttsnet.preprocess import CausalPreprocessor, make_preprocessor
@@ -41,10 +42,9 @@ class StreamingConfig:
     def __post_init__(self):
         for name in ("window", "stride", "max_windows"):
             value = getattr(self, name)
-            if not isinstance(value, (int, np.integer)) or value < 1:
+            if not is_int(value, low=1):
                 raise ConfigError(f"StreamingConfig.{name} must be a positive integer, got {value!r}")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) \
-                or self.seed < 0:
+        if not is_int(self.seed, low=0):
             raise ConfigError(f"StreamingConfig.seed must be an integer >= 0, got {self.seed!r}")
 
 

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import numpy as np
 
 from or_env.procedure import ProcedureGrammar
 from or_env.surgeon.behaviour import Distractors, RequestCues
 from or_env.surgeon.difficulty import DIFFICULTIES
 from or_env.surgeon.observe import Sensors
 from or_env.surgeon.style import StyleConfig
+from ttsnet.checks import is_int
 from ttsnet.errors import ConfigError
 
 
@@ -55,7 +55,7 @@ class SurgeonConfig:
             raise ConfigError(f"SurgeonConfig.n_subjects must be a positive integer, got {self.n_subjects!r}")
         if not isinstance(self.n_trials, int) or self.n_trials < 1:
             raise ConfigError(f"SurgeonConfig.n_trials must be a positive integer, got {self.n_trials!r}")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
+        if not is_int(self.seed, low=0):
             raise ConfigError(f"SurgeonConfig.seed must be a non-negative integer, got {self.seed!r}")
         if self.difficulty not in DIFFICULTIES:
             raise ConfigError(f"SurgeonConfig.difficulty must be one of {sorted(DIFFICULTIES)}, "

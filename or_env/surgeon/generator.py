@@ -15,6 +15,7 @@ from or_env.surgeon.kernels import bumps
 from or_env.surgeon.layout import lay_out
 from or_env.surgeon.observe import observe
 from or_env.surgeon.style import SubjectStyle, draw_style
+from ttsnet.checks import is_int
 from ttsnet.corpus import Corpus, Event, Recording
 from ttsnet.errors import InputError
 
@@ -93,7 +94,7 @@ class SyntheticSurgeon:
         Uses the subject's mean pose (no trial offset, no drift), so the first frame can differ
         slightly from the recording's.
         """
-        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
+        if not is_int(n, low=0):
             raise InputError(f"waiting_frames: n must be a non-negative integer, got {n!r}")
         if not isinstance(rng, np.random.Generator):
             raise InputError("waiting_frames: rng must be a numpy.random.Generator")
@@ -113,7 +114,7 @@ class SyntheticSurgeon:
     # ------------------------------------------------------------------ internals
     def _behaviour(self, subject: str, trial: int):
         """The trial's generator (positioned for the sensors), layout, latents and speech."""
-        if isinstance(trial, bool) or not isinstance(trial, (int, np.integer)) or trial < 1:
+        if not is_int(trial, low=1):
             raise InputError(f"trial must be an integer >= 1, got {trial!r}")
         cfg = self.config
         style, prefs = self._subject(subject)

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from ttsnet.checks import is_int
 from ttsnet.corpus import Corpus
 from ttsnet.errors import InputError
 from ttsnet.loso import run_folds
@@ -88,10 +89,9 @@ def evaluate_next_instrument(corpus: Corpus, methods: Sequence[str] = TABLE3_MET
                          f"expected some of {', '.join(METHODS)}")
     if len(set(methods)) != len(methods):
         raise InputError(f"methods listed twice: {methods}")
-    if isinstance(n_jobs, bool) or not isinstance(n_jobs, (int, np.integer)) \
-            or (n_jobs < 1 and n_jobs != -1):
+    if not (is_int(n_jobs, low=1) or is_int(n_jobs, low=-1, high=-1)):
         raise InputError(f"n_jobs must be a positive integer or -1 (every core), got {n_jobs!r}")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+    if not is_int(seed, low=0):
         raise InputError(f"seed must be a non-negative integer, got {seed!r}")
     tunable = set(InstrumentHMM().get_params()) - {"n_symbols", "random_state", "oversample"}
     if set(hmm_params or {}) - tunable:

@@ -29,6 +29,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from ttsnet.checks import is_int
 from ttsnet.errors import InputError
 from ttsnet.next_instrument.sequences import request_id_list
 
@@ -49,8 +50,7 @@ class NgramConfig:
     temperature: float = 1.0
 
     def __post_init__(self) -> None:
-        if isinstance(self.context, bool) or not isinstance(self.context, (int, np.integer)) \
-                or self.context < 0:
+        if not is_int(self.context, low=0):
             raise InputError(f"NgramConfig.context must be an integer >= 0, got {self.context!r}")
         if self.smoothing not in SMOOTHINGS:
             raise InputError(f"NgramConfig.smoothing must be one of {SMOOTHINGS}, "

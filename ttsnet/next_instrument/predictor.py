@@ -19,6 +19,7 @@ import numpy as np
 from scipy import sparse
 from sklearn.utils.validation import check_is_fitted
 
+from ttsnet.checks import is_int
 from ttsnet.corpus import Corpus
 from ttsnet.errors import InputError
 from ttsnet.loso import run_folds
@@ -285,8 +286,7 @@ class NextInstrumentPredictor:
         is renormalised (all unavailable: an error).
         """
         ids = history_ids(handed_so_far, self.instruments)
-        if position is not None and (isinstance(position, bool) or not isinstance(
-                position, (int, np.integer)) or position < len(ids)):
+        if position is not None and not is_int(position, low=len(ids)):
             raise InputError(f"position must be an integer >= len(handed_so_far) "
                              f"({len(ids)}), got {position!r}")
         if self._history is not None:

@@ -12,6 +12,7 @@ from collections.abc import Sequence
 import numpy as np
 from sklearn.metrics import f1_score
 
+from ttsnet.checks import is_int
 from ttsnet.errors import InputError
 from ttsnet.next_instrument.sequences import request_ids
 
@@ -48,7 +49,7 @@ def _check(proba: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _positive_int(value, name: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+    if not is_int(value, low=1):
         raise InputError(f"{name} must be an integer >= 1, got {value!r}")
     return int(value)
 

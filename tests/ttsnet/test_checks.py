@@ -1,0 +1,69 @@
+"""ttsnet.checks: the integer and real-number tests every boundary check shares."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, strategies as st
+
+from ttsnet.checks import first_difference, is_int, is_real
+from ttsnet.errors import ConfigError, InputError
+from ttsnet.filters import select_features
+from ttsnet.nhnf import nhnf
+from ttsnet.snn import SpikeBatch
+from ttsnet.streaming import StreamingConfig
+
+
+@given(st.integers(), st.sampled_from([int, np.int8, np.int64, np.uint16]))
+def test_is_int_accepts_python_and_numpy_integers_within_the_bounds(value, kind):
+    info = np.iinfo(kind) if kind is not int else None
+    if info is not None:
+        value = int(np.clip(value, info.min, info.max))
+    x = kind(value)
+    assert is_int(x)
+    assert is_int(x, low=value, high=value)
+    assert not is_int(x, low=value + 1)
+    assert not is_int(x, high=value - 1)
+
+
+@pytest.mark.parametrize("value", [True, False, np.True_, 1.0, np.float64(2.0), "3", None,
+                                   np.array(3), [1], 1 + 0j])
+def test_is_int_refuses_bools_floats_text_and_arrays(value):
+    assert not is_int(value)
+
+
+@given(st.floats(allow_nan=False, allow_infinity=False, width=32), st.integers())
+def test_is_real_accepts_finite_floats_numpy_floats_and_integers(value, whole):
+    assert is_real(value) and is_real(np.float64(value)) and is_real(np.float32(value))
+    assert is_real(whole) and is_real(np.int64(whole % 2**62))
+
+
+@pytest.mark.parametrize("value", [float("nan"), float("inf"), -np.inf, True, np.True_, "1.5",
+                                   None, 1j, np.array(0.5)])
+def test_is_real_refuses_non_finite_bools_text_complex_and_arrays(value):
+    assert not is_real(value)
+
+
+def test_a_bool_is_no_count_where_the_checks_once_let_it_through():
+    batch = SpikeBatch(np.array([0, 1]), np.array([0], np.int32), np.array([0], np.int32),
+                       n_neurons=4, t_ms=10)
+    with pytest.raises(InputError, match="n_bins must be a positive integer, got True"):
+        nhnf(batch, 10, n_bins=True)
+    with pytest.raises(InputError, match="time_bins must be a positive integer, got True"):
+        nhnf(batch, 10, n_bins=2, time_bins=True)
+    with pytest.raises(ConfigError, match="StreamingConfig.window must be a positive integer"):
+        StreamingConfig(window=True)
+    with pytest.raises(InputError, match="m must be a positive integer, got True"):
+        select_features([], [], [], m=True)
+    with pytest.raises(InputError, match="input index True outside"):
+        batch.spikes(True)
+
+
+@given(st.lists(st.sampled_from("abc"), max_size=5), st.lists(st.sampled_from("abc"), max_size=5))
+def test_first_difference_is_the_first_index_where_the_lists_disagree(a, b):
+    j = first_difference(a, b)
+    if a == b:
+        assert j is None
+    else:
+        assert a[:j] == b[:j]
+        assert j == min(len(a), len(b)) or a[j] != b[j]

@@ -1,0 +1,35 @@
+"""What the boundary checks count as an integer or a real-number argument, in one place, and
+where two name lists first differ.
+
+Python's ``True`` is an ``int`` and numpy's integers are not, so ``isinstance(v, int)`` both lets a
+bool through as a count and refuses ``np.int64(3)``; every check of an integer argument or field
+asks :func:`is_int` instead, and of a real number :func:`is_real`.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from collections.abc import Sequence
+
+
+def is_int(value: object, low: int | None = None, high: int | None = None) -> bool:
+    """True for a Python or numpy integer (never a bool) with ``low <= value <= high`` (either
+    bound left out: unbounded on that side)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        return False
+    return (low is None or value >= low) and (high is None or value <= high)
+
+
+def is_real(value: object) -> bool:
+    """True for a finite Python or numpy real number (never a bool)."""
+    return (not isinstance(value, bool) and isinstance(value, numbers.Real)
+            and math.isfinite(value))
+
+
+def first_difference(a: Sequence, b: Sequence) -> int | None:
+    """Where two sequences (of channel names, say) first differ: an index, the shorter length when
+    one is a prefix of the other, None when they are equal (for error messages that name the
+    first mismatch)."""
+    j = next((j for j, (x, y) in enumerate(zip(a, b)) if x != y), min(len(a), len(b)))
+    return None if j == len(a) == len(b) else j
