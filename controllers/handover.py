@@ -53,7 +53,7 @@ tracks the palm (re-planned whenever the hand has moved ``retarget_distance``) w
 Grasping is a weld equality constraint between the magnet and the instrument (an electromagnetic
 gripper), switched on only when the tool face is within ``grasp_tolerance`` of the instrument's
 grip site; the instrument then follows the tool physically. Handover is the same for the
-surgeon's hand (:func:`weld_attach`, used by the environment).
+surgeon's hand (:func:`controllers.weld.weld_attach`, used by the environment).
 
 Units: metres, radians, seconds (simulation clock).
 """
@@ -70,6 +70,7 @@ import numpy as np
 
 from controllers.ik import ArmIK, UnreachableTargetError
 from controllers.trajectory import JointTrajectory
+from controllers.weld import weld_attach, weld_detach
 from ttsnet.errors import ConfigError, InputError
 
 
@@ -129,35 +130,6 @@ def _as_slice(index: np.ndarray):
     if index.size and np.array_equal(index, np.arange(index[0], index[0] + index.size)):
         return slice(int(index[0]), int(index[0]) + index.size)
     return index
-
-
-def weld_attach(model: mujoco.MjModel, data: mujoco.MjData, eq_id: int) -> None:
-    """Switch weld ``eq_id`` on, holding body2 at its current pose relative to body1.
-
-    MuJoCo's weld keeps ``xpos1 + R1 relpos == xpos2 + R2 anchor`` and ``q1 * relquat == q2``;
-    with the anchor at body2's origin the relative pose is read from the current kinematics, so
-    switching on makes nothing jump.
-    """
-    if model.eq_type[eq_id] != mujoco.mjtEq.mjEQ_WELD:
-        raise InputError(f"equality {eq_id} is not a weld")
-    mujoco.mj_kinematics(model, data)
-    b1, b2 = model.eq_obj1id[eq_id], model.eq_obj2id[eq_id]
-    r1 = data.xmat[b1].reshape(3, 3)
-    rel_pos = r1.T @ (data.xpos[b2] - data.xpos[b1])
-    q1_inv = np.empty(4)
-    mujoco.mju_negQuat(q1_inv, data.xquat[b1])
-    rel_quat = np.empty(4)
-    mujoco.mju_mulQuat(rel_quat, q1_inv, data.xquat[b2])
-    model.eq_data[eq_id, 0:3] = 0.0
-    model.eq_data[eq_id, 3:6] = rel_pos
-    model.eq_data[eq_id, 6:10] = rel_quat
-    model.eq_data[eq_id, 10] = 1.0
-    data.eq_active[eq_id] = 1
-
-
-def weld_detach(data: mujoco.MjData, eq_id: int) -> None:
-    """Switch weld ``eq_id`` off."""
-    data.eq_active[eq_id] = 0
 
 
 @dataclass(frozen=True)

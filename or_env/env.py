@@ -78,10 +78,10 @@ import numpy as np
 from gymnasium import spaces
 
 from controllers.actions import ASK, CANCEL, FETCH0, NOOP, PREPARE, PRESENT, n_actions  # noqa: F401 (re-exported)
-from controllers.handover import PHASE_NAMES, WAITING_PHASES, HandoverConfig, HandoverController, \
-    weld_attach, weld_detach
+from controllers.handover import PHASE_NAMES, WAITING_PHASES, HandoverConfig, HandoverController
 from controllers.ik import ArmIK, IKConfig, UnreachableTargetError
 from controllers.trajectory import UR5E_LIMITS, JointTrajectory, MotionScale
+from controllers.weld import weld_attach, weld_detach
 from or_env.channels import CHANNEL_NAMES, CHANNELS, RATE_HZ
 from or_env.scene import HAND, Room, Tray, load_arm, load_room, room_point
 from or_env.speech import SpeechConfig, SpeechRecogniser

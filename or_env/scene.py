@@ -4,7 +4,7 @@
 files for editable and regular installs alike. :func:`load_room` compiles
 ``operating_room.xml`` and adds two inactive weld constraints per instrument (magnet-instrument
 and hand-instrument), named ``grip_<body>`` and ``hand_<body>``: the grasp and the surgeon's hold
-switch them on (controllers.handover.weld_attach). :class:`Room` gathers the ids everything else
+switch them on (controllers.weld.weld_attach). :class:`Room` gathers the ids everything else
 needs; :class:`Tray` keeps track of where each instrument is.
 """
 

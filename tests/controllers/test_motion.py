@@ -6,10 +6,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from controllers.handover import TRANSITIONS, _always, HandoverConfig, HandoverController, Phase, \
-    weld_attach
+from controllers.handover import TRANSITIONS, _always, HandoverConfig, HandoverController, Phase
 from controllers.ik import ArmIK, IKConfig, UnreachableTargetError
 from controllers.trajectory import UR5E_LIMITS, ArmLimits, JointTrajectory, MotionScale
+from controllers.weld import weld_attach
 from or_env.channels import CHANNEL_NAMES
 from or_env.env import EnvConfig
 from or_env.scene import Room, load_arm, load_room

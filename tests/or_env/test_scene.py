@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from controllers.handover import weld_attach, weld_detach
+from controllers.weld import weld_attach, weld_detach
 from or_env.channels import INSTRUMENTS
 from or_env.scene import BASIN, HAND, TRAY, Room, Tray, asset_path, instrument_kind, load_arm, \
     load_room
