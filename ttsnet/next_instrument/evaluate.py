@@ -89,7 +89,7 @@ def evaluate_next_instrument(corpus: Corpus, methods: Sequence[str] = TABLE3_MET
                          f"expected some of {', '.join(METHODS)}")
     if len(set(methods)) != len(methods):
         raise InputError(f"methods listed twice: {methods}")
-    if not (is_int(n_jobs, low=1) or is_int(n_jobs, low=-1, high=-1)):
+    if not (is_int(n_jobs) and (n_jobs >= 1 or n_jobs == -1)):
         raise InputError(f"n_jobs must be a positive integer or -1 (every core), got {n_jobs!r}")
     if not is_int(seed, low=0):
         raise InputError(f"seed must be a non-negative integer, got {seed!r}")
