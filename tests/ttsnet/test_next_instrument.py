@@ -17,6 +17,7 @@ from sklearn.svm import SVC
 
 from ornurse.cli import main
 from ttsnet.corpus import Corpus, Event
+from ttsnet.errors import InputError
 from ttsnet.next_instrument import (
     METHODS,
     BatchedCategoricalHMM,
@@ -229,6 +230,88 @@ def test_save_and_load_give_the_same_predictions(fitted, tmp_path):
     assert not list(tmp_path.glob("**/*.pkl"))
 
 
+def edit_json(path, change):
+    data = json.loads(path.read_text())
+    change(data)
+    path.write_text(json.dumps(data))
+
+
+def edit_arrays(path, change):
+    with np.load(path) as data:
+        arrays = dict(data)
+    change(arrays)
+    np.savez(path, **arrays)
+
+
+def set_first(name, value):
+    def change(arrays):
+        arrays[name].flat[0] = value
+    return change
+
+
+@pytest.mark.parametrize("change, message", [
+    pytest.param(lambda m: m.pop("params"),
+                 r"instrument_hmm.json: missing field 'params'", id="no params"),
+    pytest.param(lambda m: m["params"].update(foo=1),
+                 r"instrument_hmm.json: field 'params': .*unexpected keyword argument 'foo'",
+                 id="params key"),
+    pytest.param(lambda m: m["params"].update(n_states=0),
+                 r"instrument_hmm.json: field 'params': The 'n_states' parameter", id="n_states"),
+    pytest.param(lambda m: m.update(classes="abcd"),
+                 r"instrument_hmm.json: field 'classes' must be a non-empty list of distinct",
+                 id="classes str"),
+    pytest.param(lambda m: m.update(classes=[1, 2, 3]),
+                 r"field 'class_counts' must be a list of 3 integers >= 0 \(one per class\)",
+                 id="classes short"),
+    pytest.param(lambda m: m.update(class_counts=[-1, 2, 3, 4]),
+                 r"field 'class_counts' must be a list of 4 integers >= 0", id="negative count"),
+    pytest.param(lambda m: m.update(n_symbols="5"),
+                 r"field 'n_symbols' must be an integer >= 2, got '5'", id="n_symbols str"),
+    pytest.param(lambda m: m.pop("n_features_in"),
+                 r"instrument_hmm.json: missing field 'n_features_in'", id="no n_features_in"),
+])
+def test_a_damaged_saved_hmm_json_is_an_input_error_naming_the_file_and_field(
+        fitted, tmp_path, change, message):
+    # before: KeyError/TypeError on load, or an IndexError at predict time
+    directory = fitted.save(tmp_path / "hmm")
+    edit_json(directory / "instrument_hmm.json", change)
+    with pytest.raises(InputError, match=message):
+        InstrumentHMM.load(directory)
+
+
+@pytest.mark.parametrize("change, message", [
+    pytest.param(lambda a: a.pop("transmat"), r"instrument_hmm.npz: missing arrays \['transmat'\]",
+                 id="no transmat"),
+    pytest.param(set_first("startprob", np.nan),
+                 r"instrument_hmm.npz: startprob must be a \(4x5\) array of finite numbers >= 0, "
+                 r"got nan at \[0, 0\]", id="NaN"),
+    pytest.param(set_first("emissionprob", -0.5), r"emissionprob .* got -0.5 at \[0, 0, 0\]",
+                 id="negative"),
+    pytest.param(lambda a: a.update(transmat=3 * a["transmat"]),
+                 r"instrument_hmm.npz: transmat\[0, 0\] sums to 3; each row must be a "
+                 r"distribution", id="not a distribution"),
+    pytest.param(lambda a: a.update(transmat=a["transmat"][:, :3, :3]),
+                 r"transmat must be a \(4x5x5\) array .* got shape \(4, 3, 3\)", id="states"),
+])
+def test_damaged_saved_hmm_arrays_are_an_input_error_naming_the_array(fitted, tmp_path, change,
+                                                                        message):
+    # before: a model that predicted NaN, or a numpy IndexError / matmul error
+    directory = fitted.save(tmp_path / "hmm")
+    edit_arrays(directory / "instrument_hmm.npz", change)
+    with pytest.raises(InputError, match=message):
+        InstrumentHMM.load(directory)
+
+
+def test_saved_hmm_files_that_are_not_json_or_npz_name_the_file(fitted, tmp_path):
+    directory = fitted.save(tmp_path / "hmm")
+    (directory / "instrument_hmm.npz").write_text("not an archive")
+    with pytest.raises(InputError, match="instrument_hmm.npz: not a readable .npz file"):
+        InstrumentHMM.load(directory)
+    (directory / "instrument_hmm.json").write_text('{"params": {')
+    with pytest.raises(InputError, match="instrument_hmm.json: not valid JSON"):
+        InstrumentHMM.load(directory)
+
+
 def test_clone_copies_parameters_and_an_unfitted_model_refuses_to_predict():
     model = InstrumentHMM(n_symbols=7, n_states=3, random_state=4)
     copy = clone(model)
@@ -294,6 +377,26 @@ def test_a_saved_predictor_loads_with_its_instrument_list(predictor, tmp_path):
     loaded = NextInstrumentPredictor.load(predictor.save(tmp_path / "p"))
     assert loaded.instruments == TOOLS
     assert loaded.probabilities(["forceps"]) == predictor.probabilities(["forceps"])
+
+
+@pytest.mark.parametrize("file, change, message", [
+    pytest.param("instrument_hmm.json", lambda m: m.update(classes=[1, 2, 3, 9]),
+                 r"next_instrument.json and .*instrument_hmm.json: the model's classes must be "
+                 r"instrument ids in 1..4",
+                 id="class not an id"),
+    pytest.param("instrument_hmm.json", lambda m: m.update(n_features_in=4),
+                 r"instrument_hmm.json: the model reads sequences of 4 ids; the predictor asks "
+                 r"it about trigrams", id="not trigrams"),
+    pytest.param("next_instrument.json", lambda m: m.pop("instruments"),
+                 r"next_instrument.json: missing field 'instruments'", id="no instruments"),
+])
+def test_a_saved_hmm_predictor_that_disagrees_with_itself_is_an_input_error(
+        predictor, tmp_path, file, change, message):
+    # before: IndexError or scikit-learn's feature-count error at predict time, or a KeyError
+    directory = predictor.save(tmp_path / "p")
+    edit_json(directory / file, change)
+    with pytest.raises(InputError, match=message):
+        NextInstrumentPredictor.load(directory)
 
 
 # ---------------------------------------------------------------------- evaluation, bad input

@@ -3,10 +3,13 @@ with the n-gram chosen on inner folds, and the predictor's optional inputs (tray
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
 from ttsnet.corpus import requests_corpus
+from ttsnet.errors import InputError
 from ttsnet.next_instrument import (
     FeatureModel,
     NextInstrumentPredictor,
@@ -130,6 +133,51 @@ def test_a_saved_mixed_robot_loads_with_the_same_probabilities(mixed_robot, tmp_
     history = ["scalpel", "scalpel", "forceps", "scissors"]
     assert loaded.probability_vector(history) == pytest.approx(
         mixed_robot.probability_vector(history))
+
+
+def set_entry(rows, value):
+    rows[0][0] = value
+
+
+@pytest.mark.parametrize("change, message", [
+    pytest.param(lambda m: m.pop("coef"), r"features.json: missing field 'coef'", id="no coef"),
+    pytest.param(lambda m: m.update(C="10"), r"features.json: field 'C' must be a number > 0",
+                 id="C str"),
+    pytest.param(lambda m: set_entry(m["coef"], float("nan")),
+                 r"features.json: field 'coef' must be a \(4x50\) array of finite numbers, "
+                 r"got nan at \[0, 0\]", id="coef NaN"),
+    pytest.param(lambda m: m.update(coef=[row[:-3] for row in m["coef"]]),
+                 r"field 'coef' .* got shape \(4, 47\)", id="coef narrow"),
+    pytest.param(lambda m: m.update(coef=m["coef"][:3]), r"field 'coef' .* got shape \(3, 50\)",
+                 id="coef rows"),
+    pytest.param(lambda m: m.update(coef="abc"), r"field 'coef' .* got 'abc'", id="coef str"),
+    pytest.param(lambda m: m.update(intercept=m["intercept"][:2]),
+                 r"field 'intercept' must be a \(4\) array .* got shape \(2,\)",
+                 id="intercept short"),
+    pytest.param(lambda m: m.update(classes=[1, 2, 3, 9]),
+                 r"field 'classes' must be distinct instrument ids in 1..4", id="class range"),
+    pytest.param(lambda m: m.update(classes=[1, 1, 3, 4]),
+                 r"field 'classes' must be distinct instrument ids in 1..4", id="class twice"),
+])
+def test_a_damaged_saved_feature_model_is_an_input_error_naming_the_file_and_field(
+        mixed_robot, tmp_path, change, message):
+    # before: KeyError/TypeError on load, a numpy broadcast or index error at predict time, or
+    # NaN probabilities from a NaN coefficient
+    path = mixed_robot.save(tmp_path / "robot") / "features.json"
+    data = json.loads(path.read_text())
+    change(data)
+    path.write_text(json.dumps(data))
+    with pytest.raises(InputError, match=message):
+        NextInstrumentPredictor.load(path.parent)
+
+
+def test_a_feature_file_that_is_not_json_names_the_file(mixed_robot, tmp_path):
+    path = mixed_robot.save(tmp_path / "robot") / "features.json"
+    path.write_text(path.read_text()[:100])
+    with pytest.raises(InputError, match="features.json: not valid JSON"):
+        NextInstrumentPredictor.load(path.parent)
+    with pytest.raises(InputError, match="feature-model JSON: expected a JSON object"):
+        FeatureModel.from_json("3")
 
 
 def test_an_instrument_the_tray_has_run_out_of_gets_probability_zero(mixed_robot):

@@ -3,6 +3,7 @@ the online predictor, and the scores (accuracy, log loss, Brier, reliability, EC
 
 from __future__ import annotations
 
+import json
 import time
 
 import numpy as np
@@ -11,6 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from ttsnet.corpus import Event, requests_corpus
+from ttsnet.errors import InputError
 from ttsnet.next_instrument import (
     COUNTS,
     FeatureModel,
@@ -222,6 +224,82 @@ def test_a_saved_robot_predictor_loads_with_the_same_probabilities(robot, tmp_pa
     assert loaded.method == "robot" and loaded.config == robot.config
     history = ["scalpel", "scissors"]
     assert loaded.probability_vector(history) == pytest.approx(robot.probability_vector(history))
+
+
+def edit_json(path, change):
+    """Rewrite the JSON file ``path`` after ``change(data)`` edited it in place."""
+    data = json.loads(path.read_text())
+    change(data)
+    path.write_text(json.dumps(data))
+
+
+def first_context(level: dict) -> str:
+    return next(iter(level))
+
+
+@pytest.mark.parametrize("file, change, message", [
+    pytest.param("next_instrument.json", None, r"next_instrument.json: not valid JSON",
+                 id="truncated"),
+    pytest.param("next_instrument.json", lambda m: m.pop("instruments"),
+                 r"next_instrument.json: missing field 'instruments'", id="no instruments"),
+    pytest.param("next_instrument.json", lambda m: m.update(instruments="scalpel"),
+                 r"field 'instruments' must be a list of instrument names", id="instruments str"),
+    pytest.param("next_instrument.json", lambda m: m.update(instruments=TOOLS[:3]),
+                 r"next_instrument.json: the robot model knows 4 instruments, the list has 3",
+                 id="instruments short"),
+    pytest.param("next_instrument.json", lambda m: m.update(method="lstm"),
+                 r"field 'method' must be one of \('robot', 'hmm'\)", id="method"),
+    pytest.param("next_instrument.json", lambda m: m["config"].update(foo=1),
+                 r"field 'config': .*unexpected keyword argument 'foo'", id="config key"),
+    pytest.param("next_instrument.json", lambda m: m["config"].update(discount="0.5"),
+                 r"field 'config': NgramConfig.discount must be > 0", id="discount str"),
+    pytest.param("next_instrument.json", lambda m: m["config"].update(run_length="no"),
+                 r"NgramConfig.run_length must be True or False, got 'no'", id="run_length str"),
+    pytest.param("next_instrument.json", lambda m: m["config"].update(context=99),
+                 r"config.context 99 exceeds the n-gram's fitted max_context", id="context"),
+    pytest.param("next_instrument.json", lambda m: m.update(ngram_weight="x"),
+                 r"field 'ngram_weight' must be a number in \(0, 1\], got 'x'", id="weight str"),
+    pytest.param("ngram.json", None, r"ngram.json: not valid JSON", id="ngram truncated"),
+    pytest.param("ngram.json", lambda m: m.pop("max_context"),
+                 r"ngram.json: missing field 'max_context'", id="no max_context"),
+    pytest.param("ngram.json", lambda m: m.update(n_instruments="4"),
+                 r"ngram.json: field 'n_instruments' must be an integer >= 1", id="V str"),
+    pytest.param("ngram.json", lambda m: m.update(counts=m["counts"][:2]),
+                 r"ngram.json: field 'counts' must be a list of max_context \+ 1 = 7 levels",
+                 id="levels short"),
+    pytest.param("ngram.json", lambda m: m["counts"][1].update({first_context(m["counts"][1]):
+                                                                [float("nan"), 1, 1, 1]}),
+                 r"ngram.json: counts\[1\]\['0'\] must be a \(4\) array of finite numbers "
+                 r">= 0, got nan at \[0\]", id="count NaN"),
+    pytest.param("ngram.json", lambda m: m["counts"][1].update({"1": [-5, 1, 1, 1]}),
+                 r"counts\[1\]\['1'\] .* got -5.0", id="count negative"),
+    pytest.param("ngram.json", lambda m: m["counts"][1].update({"1": [1, 2]}),
+                 r"counts\[1\]\['1'\] .* got shape \(2,\)", id="count row short"),
+    pytest.param("ngram.json", lambda m: m["counts"][1].update({"9": [1, 1, 1, 1]}),
+                 r"ngram.json: a context of counts\[1\] must be 1 comma-joined ids in 0..4, "
+                 r"got '9'", id="context id"),
+    pytest.param("ngram.json", lambda m: m["continuation"][0].clear(),
+                 r"ngram.json: continuation\[0\] lacks context '' of counts\[0\]",
+                 id="continuation missing"),
+])
+def test_a_damaged_saved_robot_predictor_is_an_input_error_naming_the_file_and_field(
+        robot, tmp_path, file, change, message):
+    # before: KeyError, TypeError, JSONDecodeError or numpy errors, some only at predict time,
+    # and NaN or negative counts loaded silently into NaN or skewed probabilities
+    path = robot.save(tmp_path / "robot") / file
+    if change is None:
+        path.write_text(path.read_text()[:40])
+    else:
+        edit_json(path, change)
+    with pytest.raises(InputError, match=message):
+        NextInstrumentPredictor.load(path.parent)
+
+
+def test_ngram_from_json_names_its_source_in_errors():
+    with pytest.raises(InputError, match="n-gram JSON: expected a JSON object, got list"):
+        NgramModel.from_json("[]")
+    with pytest.raises(InputError, match="counts.json: missing field 'n_instruments'"):
+        NgramModel.from_json("{}", "counts.json")
 
 
 def test_unknown_names_methods_and_misplaced_parameters_are_value_errors(robot):

@@ -28,9 +28,11 @@ from sklearn.exceptions import ConvergenceWarning
 from sklearn.linear_model import LogisticRegression
 from threadpoolctl import threadpool_limits
 
+from ttsnet.checks import is_int, is_real
 from ttsnet.errors import InputError
 from ttsnet.next_instrument.ngram import RUN_CAP
 from ttsnet.next_instrument.sequences import request_id_list, request_ids
+from ttsnet.saved import field, json_object, real_array
 
 RECENT = 3  # last requests one-hot encoded (the Table 3 trigram, section V.D)
 COUNT_CAP = 4  # counts so far above this count as this many
@@ -165,10 +167,18 @@ class FeatureModel:
                            "intercept": self.intercept_.tolist()})
 
     @classmethod
-    def from_json(cls, text: str) -> FeatureModel:
-        """Read :meth:`to_json`'s output."""
-        data = json.loads(text)
-        model = cls(data["n_instruments"], data["C"])
-        model.classes_ = np.asarray(data["classes"], dtype=np.int64)
-        model.coef_, model.intercept_ = np.asarray(data["coef"]), np.asarray(data["intercept"])
+    def from_json(cls, text: str, source: object = "feature-model JSON") -> FeatureModel:
+        """Read :meth:`to_json`'s output; ``source`` (the file) names it in errors."""
+        data = json_object(text, source)
+        V = field(data, "n_instruments", source, lambda v: is_int(v, low=1), "an integer >= 1")
+        model = cls(V, field(data, "C", source, lambda v: is_real(v) and v > 0, "a number > 0"))
+        classes = field(data, "classes", source,
+                        lambda v: isinstance(v, list) and len(v) > 0
+                        and all(is_int(c, 1, V) for c in v) and v == sorted(set(v)),
+                        f"distinct instrument ids in 1..{V}, increasing")
+        model.classes_ = np.asarray(classes, dtype=np.int64)
+        model.coef_ = real_array(field(data, "coef", source), (len(classes), n_features(V)), source,
+                                 "field 'coef'")
+        model.intercept_ = real_array(field(data, "intercept", source), (len(classes),), source,
+                                      "field 'intercept'")
         return model

@@ -22,9 +22,11 @@ from sklearn.utils._param_validation import Interval
 from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, validate_data
 
+from ttsnet.checks import is_int, is_real
 from ttsnet.errors import InputError
 from ttsnet.hmm_logging import quiet_hmmlearn
 from ttsnet.next_instrument.sequences import integer_ids, random_oversample
+from ttsnet.saved import field, read_json, read_npz, real_array
 
 _MODEL_FILE = "instrument_hmm.json"
 _ARRAYS_FILE = "instrument_hmm.npz"
@@ -330,25 +332,65 @@ class InstrumentHMM(ClassifierMixin, BaseEstimator):
         for name in (_MODEL_FILE, _ARRAYS_FILE):
             if not (directory / name).is_file():
                 raise InputError(f"{directory / name}: missing; not a saved InstrumentHMM")
-        meta = json.loads((directory / _MODEL_FILE).read_text())
-        model = cls(**meta["params"])
-        with np.load(directory / _ARRAYS_FILE) as arrays:
-            start, trans, emit = arrays["startprob"], arrays["transmat"], arrays["emissionprob"]
-        n_classes = len(meta["classes"])
-        if not (start.shape[0] == trans.shape[0] == emit.shape[0] == n_classes
-                and emit.shape[2] == meta["n_symbols"]):
-            raise InputError(f"{directory / _ARRAYS_FILE}: arrays do not match "
-                             f"{n_classes} classes x {meta['n_symbols']} symbols in {_MODEL_FILE}")
-        model.classes_ = np.asarray(meta["classes"])
-        model.class_counts_ = np.asarray(meta["class_counts"], dtype=np.int64)
-        model.n_symbols_ = int(meta["n_symbols"])
-        model.n_features_in_ = int(meta["n_features_in"])
-        model.converged_ = np.asarray(meta["converged"], dtype=bool)
-        model.failed_restarts_ = np.asarray(meta["failed_restarts"], dtype=np.int64)
-        model.selection_ = list(meta["selection"])
+        path, arrays_path = directory / _MODEL_FILE, directory / _ARRAYS_FILE
+        meta = read_json(path)
+        params = field(meta, "params", path, lambda v: isinstance(v, dict),
+                       "an object of InstrumentHMM parameters")
+        try:
+            model = cls(**params)
+            model._validate_params()
+        except (TypeError, ValueError) as exc:  # unknown names; values out of range
+            raise InputError(f"{path}: field 'params': {exc}") from None
+        classes = field(meta, "classes", path, _class_labels,
+                        "a non-empty list of distinct class labels (all numbers or all "
+                        "strings), increasing")
+        n = len(classes)
+
+        def per_class(name: str, ok, what: str) -> list:
+            return field(meta, name, path, lambda v: isinstance(v, list) and len(v) == n
+                         and all(ok(x) for x in v), f"a list of {n} {what} (one per class)")
+
+        class_counts = per_class("class_counts", lambda x: is_int(x, low=0), "integers >= 0")
+        converged = per_class("converged", lambda x: isinstance(x, bool), "booleans")
+        failed = per_class("failed_restarts", lambda x: is_int(x, low=0), "integers >= 0")
+        selection = per_class("selection", lambda x: isinstance(x, str), "strings")
+        n_symbols = field(meta, "n_symbols", path, lambda v: is_int(v, low=2), "an integer >= 2")
+        n_features_in = field(meta, "n_features_in", path, lambda v: is_int(v, low=1),
+                              "an integer >= 1")
+        arrays = read_npz(arrays_path, ("startprob", "transmat", "emissionprob"))
+        S = model.n_states
+        start = real_array(arrays["startprob"], (n, S), arrays_path, "startprob", low=0)
+        trans = real_array(arrays["transmat"], (n, S, S), arrays_path, "transmat", low=0)
+        emit = real_array(arrays["emissionprob"], (n, S, n_symbols), arrays_path, "emissionprob",
+                          low=0)
+        for name, probabilities in (("startprob", start), ("transmat", trans),
+                                    ("emissionprob", emit)):
+            sums = probabilities.sum(axis=-1)
+            if not np.allclose(sums, 1.0):
+                where = tuple(int(i) for i in np.argwhere(~np.isclose(sums, 1.0))[0])
+                raise InputError(f"{arrays_path}: {name}{list(where)} sums to "
+                                 f"{float(sums[where]):g}; each row must be a distribution "
+                                 f"(sum 1)")
+        model.classes_ = np.asarray(classes)
+        model.class_counts_ = np.asarray(class_counts, dtype=np.int64)
+        model.n_symbols_ = int(n_symbols)
+        model.n_features_in_ = int(n_features_in)
+        model.converged_ = np.asarray(converged, dtype=bool)
+        model.failed_restarts_ = np.asarray(failed, dtype=np.int64)
+        model.selection_ = list(selection)
         model.hmms_ = []
-        for k in range(n_classes):
-            hmm = BatchedCategoricalHMM(n_components=start.shape[1], n_features=model.n_symbols_)
+        for k in range(n):
+            hmm = BatchedCategoricalHMM(n_components=S, n_features=model.n_symbols_)
             hmm.startprob_, hmm.transmat_, hmm.emissionprob_ = start[k], trans[k], emit[k]
             model.hmms_.append(hmm)
         return model
+
+
+def _class_labels(value: object) -> bool:
+    """Whether ``value`` is what ``classes_.tolist()`` saves: distinct numbers or distinct
+    strings, increasing (as :func:`numpy.unique` returns them)."""
+    if not isinstance(value, list) or not value:
+        return False
+    if not (all(is_real(c) for c in value) or all(isinstance(c, str) for c in value)):
+        return False
+    return value == sorted(set(value))

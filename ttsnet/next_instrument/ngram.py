@@ -29,9 +29,10 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from ttsnet.checks import is_int
+from ttsnet.checks import is_int, is_real
 from ttsnet.errors import InputError
 from ttsnet.next_instrument.sequences import request_id_list
+from ttsnet.saved import field, invalid, json_object, real_array
 
 SMOOTHINGS = ("witten_bell", "kneser_ney", "backoff")
 RUN_CAP = 8  # run lengths above this count as this many
@@ -55,11 +56,14 @@ class NgramConfig:
         if self.smoothing not in SMOOTHINGS:
             raise InputError(f"NgramConfig.smoothing must be one of {SMOOTHINGS}, "
                              f"got {self.smoothing!r}")
-        if not np.isfinite(self.discount) or self.discount <= 0 or (
+        if not is_real(self.discount) or self.discount <= 0 or (
                 self.smoothing == "kneser_ney" and self.discount >= 1):
             raise InputError(f"NgramConfig.discount must be > 0 (and < 1 for Kneser-Ney), "
                              f"got {self.discount!r}")
-        if not np.isfinite(self.temperature) or self.temperature <= 0:
+        if not isinstance(self.run_length, (bool, np.bool_)):
+            raise InputError(f"NgramConfig.run_length must be True or False, "
+                             f"got {self.run_length!r}")
+        if not is_real(self.temperature) or self.temperature <= 0:
             raise InputError(f"NgramConfig.temperature must be > 0, got {self.temperature!r}")
 
 
@@ -189,15 +193,57 @@ class NgramModel:
                            **{name: table(getattr(self, name)) for name in self._TABLES}})
 
     @classmethod
-    def from_json(cls, text: str) -> NgramModel:
-        """Read :meth:`to_json`'s output."""
-        data = json.loads(text)
-        model = cls(data["n_instruments"], data["max_context"])
+    def from_json(cls, text: str, source: object = "n-gram JSON") -> NgramModel:
+        """Read :meth:`to_json`'s output; ``source`` (the file) names it in errors."""
+        data = json_object(text, source)
+        V = field(data, "n_instruments", source, lambda v: is_int(v, low=1), "an integer >= 1")
+        K = field(data, "max_context", source, lambda v: is_int(v, low=0), "an integer >= 0")
+        model = cls(V, K)
         for name in cls._TABLES:
-            setattr(model, name, [{tuple(int(i) for i in k.split(",")) if k else ():
-                                   np.asarray(v) for k, v in level.items()}
-                                  for level in data[name]])
+            levels = field(data, name, source, lambda v: isinstance(v, list) and len(v) == K + 1,
+                           f"a list of max_context + 1 = {K + 1} levels")
+            setattr(model, name, [_read_level(level, f"{name}[{k}]", k, name == "runs", V, source)
+                                  for k, level in enumerate(levels)])
+        # proba_histories looks up the continuation counts of every context it finds counted
+        for k, counted in enumerate(model.counts):
+            for name in ("continuation", "run_continuation")[k == K:]:
+                missing = set(counted) - set(getattr(model, name)[k])
+                if missing:
+                    raise InputError(f"{source}: {name}[{k}] lacks context "
+                                     f"{','.join(map(str, min(missing)))!r} of counts[{k}]")
         return model
+
+
+def _read_level(level: object, name: str, k: int, runs: bool, V: int, source: object
+                ) -> dict[tuple[int, ...], np.ndarray]:
+    """One level of a saved count table: contexts (``k`` comma-joined ids 0..V, for ``runs``
+    then a run length -RUN_CAP..0, 0 at a trial's first request) -> (V,) counts >= 0."""
+    if not isinstance(level, dict):
+        raise invalid(source, name, "an object of contexts -> counts", level)
+    contexts = []
+    for key in level:
+        try:
+            context = tuple(int(i) for i in key.split(",")) if key else ()
+        except ValueError:
+            context = None
+        ids, run = (context[:-1], context[-1:]) if runs and context else (context, ())
+        if context is None or len(context) != k + runs or not all(0 <= i <= V for i in ids) \
+                or not all(-RUN_CAP <= r <= 0 for r in run):
+            expected = (f"{k} comma-joined ids in 0..{V}"
+                        + (f" and a run length in -{RUN_CAP}..0" if runs else ""))
+            raise invalid(source, f"a context of {name}", expected, key)
+        contexts.append(context)
+    if not level:
+        return {}
+    try:  # all rows at once; only a bad table is read row by row, to name the bad context
+        rows = np.asarray(list(level.values()), dtype=np.float64)
+        good = rows.shape == (len(level), V) and bool(np.all(np.isfinite(rows) & (rows >= 0)))
+    except (TypeError, ValueError):
+        good = False
+    if not good:
+        for key, counts in level.items():
+            real_array(counts, (V,), source, f"{name}[{key!r}]", low=0)
+    return dict(zip(contexts, rows))
 
 
 def _smooth(levels: list[tuple[np.ndarray, np.ndarray, np.ndarray]], config: NgramConfig,

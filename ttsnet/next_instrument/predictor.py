@@ -19,11 +19,12 @@ import numpy as np
 from scipy import sparse
 from sklearn.utils.validation import check_is_fitted
 
-from ttsnet.checks import is_int
+from ttsnet.checks import is_int, is_real
 from ttsnet.corpus import Corpus
 from ttsnet.errors import InputError
 from ttsnet.loso import run_folds
 from ttsnet.next_instrument.features import FeatureModel, trial_features
+from ttsnet.next_instrument.hmm import _MODEL_FILE as _HMM_FILE
 from ttsnet.next_instrument.hmm import InstrumentHMM
 from ttsnet.next_instrument.ngram import NgramConfig, NgramModel, config_to_dict, temper
 from ttsnet.next_instrument.scores import log_loss
@@ -33,6 +34,7 @@ from ttsnet.next_instrument.sequences import (
     instrument_ids,
     trigram_dataset,
 )
+from ttsnet.saved import field, invalid, read_json
 
 PREDICTOR_METHODS = ("robot", "hmm")
 _PREDICTOR_FILE = "next_instrument.json"
@@ -140,6 +142,9 @@ class RobotModel:
         if features is not None and features.n_instruments != ngram.n_instruments:
             raise InputError(f"the feature model knows {features.n_instruments} instruments, "
                              f"the n-gram {ngram.n_instruments}")
+        if config.context > ngram.max_context:
+            raise InputError(f"config.context {config.context} exceeds the n-gram's fitted "
+                             f"max_context {ngram.max_context}")
         self.ngram, self.config, self.features, self.weight = ngram, config, features, weight
         self.n_instruments = ngram.n_instruments
 
@@ -210,6 +215,14 @@ class _HMMHistory:
         if model.n_symbols_ != n_instruments + 1:
             raise InputError(f"the model has {model.n_symbols_} symbols but "
                              f"{n_instruments} instruments + none make {n_instruments + 1}")
+        classes = np.asarray(model.classes_)
+        if classes.dtype.kind not in "iuf" \
+                or not np.isin(classes, np.arange(1, n_instruments + 1)).all():
+            raise InputError(f"the model's classes must be instrument ids in 1..{n_instruments}, "
+                             f"got {classes.tolist()}")
+        if model.n_features_in_ != 3:
+            raise InputError(f"the model reads sequences of {model.n_features_in_} ids; the "
+                             f"predictor asks it about trigrams (3)")
         self.model, self.n_instruments = model, n_instruments
 
     def vector(self, ids: Sequence[int]) -> np.ndarray:
@@ -341,17 +354,47 @@ class NextInstrumentPredictor:
         path = Path(directory) / _PREDICTOR_FILE
         if not path.is_file():
             raise InputError(f"{path}: missing; not a saved NextInstrumentPredictor")
-        meta = json.loads(path.read_text())
-        if meta.get("method", "hmm") == "hmm":
-            return cls(InstrumentHMM.load(directory), meta["instruments"])
-        ngram, features = Path(directory) / _NGRAM_FILE, Path(directory) / _FEATURES_FILE
+        meta = read_json(path)
+        instruments = field(meta, "instruments", path,
+                            lambda v: isinstance(v, list) and all(isinstance(n, str) for n in v),
+                            "a list of instrument names")
+        method = meta.get("method", "hmm")
+        if method not in PREDICTOR_METHODS:
+            raise invalid(path, "field 'method'", f"one of {PREDICTOR_METHODS}", method)
+        if method == "hmm":
+            model = InstrumentHMM.load(directory)
+            files = f"{path} and {Path(directory) / _HMM_FILE}"
+        else:
+            model, files = cls._load_robot(Path(directory), meta, path), str(path)
+        selection = meta.get("selection")
+        if selection is not None and not isinstance(selection, dict):
+            raise invalid(path, "field 'selection'", "an object", selection)
+        try:
+            return cls(model, instruments, selection=selection)
+        except InputError as exc:  # the list and the saved model disagree
+            raise InputError(f"{files}: {exc}") from None
+
+    @staticmethod
+    def _load_robot(directory: Path, meta: dict, path: Path) -> RobotModel:
+        ngram, features = directory / _NGRAM_FILE, directory / _FEATURES_FILE
         if not ngram.is_file():
             raise InputError(f"{ngram}: missing; the saved robot predictor needs its counts")
-        weight = float(meta.get("ngram_weight", 1.0))
+        weight = meta.get("ngram_weight", 1.0)
+        if not is_real(weight) or not 0.0 < weight <= 1.0:
+            raise invalid(path, "field 'ngram_weight'", "a number in (0, 1]", weight)
         if weight < 1.0 and not features.is_file():
             raise InputError(f"{features}: missing; the saved robot predictor mixes in its "
                              f"feature regression")
-        model = RobotModel(NgramModel.from_json(ngram.read_text()), NgramConfig(**meta["config"]),
-                           FeatureModel.from_json(features.read_text()) if weight < 1.0 else None,
-                           weight)
-        return cls(model, meta["instruments"], selection=meta.get("selection"))
+        config = field(meta, "config", path, lambda v: isinstance(v, dict),
+                       "an object of NgramConfig fields")
+        try:
+            config = NgramConfig(**config)
+        except (TypeError, InputError) as exc:  # unknown field names; values out of range
+            raise InputError(f"{path}: field 'config': {exc}") from None
+        counts = NgramModel.from_json(ngram.read_text(), ngram)
+        regression = (FeatureModel.from_json(features.read_text(), features) if weight < 1.0
+                      else None)
+        try:
+            return RobotModel(counts, config, regression, float(weight))
+        except InputError as exc:  # the files disagree
+            raise InputError(f"{directory}: {exc}") from None
