@@ -51,15 +51,16 @@ from sklearn.utils.metaestimators import available_if
 from sklearn.utils.validation import check_is_fitted
 
 from ttsnet import filters
-from ttsnet.checks import is_int
+from ttsnet.checks import is_int, is_real
 from ttsnet.classifiers import CLASSIFIERS, best_params, fit_classifier
 from ttsnet.encoding import MAPPINGS, encode, frames_that_fit, level_neurons, prefix_length
 from ttsnet.errors import InputError
-from ttsnet.heads import FUSIONS, GRIDS, HEADS, HeadChoice, check_fractions, head_builder, refit_ensemble, \
-    select_head, tau_heads_problem, threshold_for
+from ttsnet.heads import FUSIONS, GRIDS, HEADS, LAYOUTS, HeadChoice, check_fractions, \
+    head_builder, refit_ensemble, select_head, tau_heads_problem, threshold_for
 from ttsnet.nhnf import AXES, NORMS, nhnf
 from ttsnet.quantize import PercentileQuantizer
 from ttsnet.report import jsonable
+from ttsnet.saved import field, invalid, read_json, read_npz, real_array
 from ttsnet.sklearn_api import encode_labels, event_list_tags, give_column, give_labels, positive_score
 from ttsnet.snn import STDP_RULES, SNNConfig, SpikeBatch, SpikingNetwork, STDPConfig
 
@@ -217,18 +218,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
     def fit(self, X: Sequence[np.ndarray], y, groups=None) -> "TTSNetClassifier":
         """Select features, train the SNN group with STDP, choose and fit the head.
         ``groups``: subject id of each event (inner folds hold out whole subjects)."""
-        if self.head == "paper" and self.fusion != "feature":
-            raise InputError(f"fusion={self.fusion!r} needs one of the heads {HEADS}; "
-                             "head='paper' fuses features only")
-        challengers = self._challengers()
-        taus = self._train_taus()
-        for tau in list(taus) + list(self.selection_taus or ()):
-            prefix_length(1, float(tau))
-        if self.head != "paper":
-            check_fractions("objective_taus", self.objective_taus)
-        for name in ("bin_counts", "time_bin_counts", "feature_counts"):  # before any training
-            candidate_counts(name, getattr(self, name), 1)
-        frames_that_fit(self.t_ms, self.neurons_per_level)
+        challengers, taus = self._check_params()
         X = check_events(X, None, self.lead_in)
         self.classes_, y = encode_labels(y, len(X))
         if groups is not None and np.shape(groups) != (len(X),):
@@ -256,6 +246,23 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         self.train_descriptors_ = np.concatenate([chosen[t] for t in taus])
         return self
 
+    def _check_params(self) -> tuple[list[tuple], list[float]]:
+        """The checks of the parameters that need no data, before any training (and on load);
+        returns the per-tau challengers and the training fractions."""
+        if self.head == "paper" and self.fusion != "feature":
+            raise InputError(f"fusion={self.fusion!r} needs one of the heads {HEADS}; "
+                             "head='paper' fuses features only")
+        challengers = self._challengers()
+        taus = self._train_taus()
+        if self.selection_taus:
+            check_fractions("selection_taus", self.selection_taus)
+        if self.head != "paper":
+            check_fractions("objective_taus", self.objective_taus)
+        for name in ("bin_counts", "time_bin_counts", "feature_counts"):
+            candidate_counts(name, getattr(self, name), 1)
+        frames_that_fit(self.t_ms, self.neurons_per_level)
+        return challengers, taus
+
     def _challengers(self) -> list[tuple]:
         """The per-tau challengers of ``tau_heads``: (kind, builder, grid)."""
         names = [] if self.tau_heads is None else list(self.tau_heads)
@@ -270,7 +277,8 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
     def _train_taus(self) -> list[float]:
         if self.train_taus is not None and not len(self.train_taus):
             raise InputError("train_taus: at least one training fraction (or None: full events)")
-        return sorted({1.0} if self.train_taus is None else {float(t) for t in self.train_taus})
+        return sorted({1.0} if self.train_taus is None else set(check_fractions("train_taus",
+                                                                               self.train_taus)))
 
     def _fit_features(self, X: list[np.ndarray], y: np.ndarray) -> None:
         if self.feature_specs is None:
@@ -535,58 +543,165 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         seed, which reproduces it exactly without serialising estimator objects.
         """
         directory = Path(directory)
-        meta_path = directory / "model.json"
+        meta_path, head_path = directory / "model.json", directory / "head.npz"
         if not meta_path.is_file():
             raise InputError(f"{meta_path}: missing; not a saved TTSNet model directory")
-        meta = json.loads(meta_path.read_text())
+        meta = read_json(meta_path)
         if meta.get("format_version") != _FORMAT_VERSION:
             raise InputError(f"{meta_path}: format_version {meta.get('format_version')!r}, "
                              f"expected {_FORMAT_VERSION}")
-        params = dict(meta["params"])
-        params["kernels"] = tuple(params["kernels"])
-        params["objective_taus"] = tuple(params["objective_taus"])
-        for name in ("train_taus", "selection_taus", "tau_heads"):
-            params[name] = None if params[name] is None else tuple(params[name])
-        for name in ("feature_counts", "bin_counts", "time_bin_counts"):
-            params[name] = None if params[name] is None else tuple(params[name])
-        if params["feature_specs"] is not None:
-            params["feature_specs"] = [filters.FeatureSpec(c, f) for c, f in params["feature_specs"]]
-        model = cls(**params)
-        model.n_features_in_ = int(meta["n_features_in"])
-        model.classes_ = np.unique(meta["classes"])  # files before 2026-12-17 list give last
-        model.feature_specs_ = [filters.FeatureSpec(c, f) for c, f in meta["feature_specs"]]
-        with np.load(directory / "head.npz") as head:
-            model.quantizer_ = PercentileQuantizer(model.n_levels)
-            model.quantizer_.low_, model.quantizer_.high_ = head["low"], head["high"]
-            model.quantizer_.n_features_in_ = head["low"].shape[0]
-            model.groups_ = list(head["groups"])
-            descriptors, labels = head["descriptors"], head["labels"]
-            event_groups = head["groups_of_events"] if "groups_of_events" in head.files else None
+        params = dict(field(meta, "params", meta_path, lambda v: isinstance(v, dict),
+                            "an object of TTSNetClassifier parameters"))
+        for name in ("kernels", "objective_taus", "train_taus", "selection_taus", "tau_heads",
+                     "feature_counts", "bin_counts", "time_bin_counts"):
+            if isinstance(params.get(name), list):  # anything else: the parameter check says so
+                params[name] = tuple(params[name])
+        if params.get("feature_specs") is not None:
+            params["feature_specs"] = _saved_specs(params["feature_specs"], meta_path,
+                                                   "params.feature_specs")
+        try:
+            model = cls(**params)
+            model._validate_params()
+            challengers, taus = model._check_params()
+        except (TypeError, ValueError) as exc:  # unknown names; values of the wrong type or range
+            raise InputError(f"{meta_path}: params: {exc}") from None
+        model.n_features_in_ = int(field(meta, "n_features_in", meta_path,
+                                         lambda v: is_int(v, low=1), "an integer >= 1"))
+        classes = field(meta, "classes", meta_path, lambda v: isinstance(v, list) and len(v) == 2
+                        and len(set(v)) == 2 and (all(is_real(c) for c in v)
+                                                  or all(isinstance(c, str) for c in v)),
+                        "two distinct labels (keep and give)")
+        model.classes_ = np.unique(classes)  # files before 2026-12-17 list give last
+        model.feature_specs_ = _saved_specs(field(meta, "feature_specs", meta_path), meta_path,
+                                            "field 'feature_specs'", model.n_features_in_)
+        n_specs = len(model.feature_specs_)
+        if model.head == "paper":
+            model.classifier_params_ = field(meta, "classifier_params", meta_path,
+                                             lambda v: isinstance(v, dict), "an object")
+            width = n_specs * model.n_bins
+        else:
+            choice = _saved_choice(field(meta, "head_choice", meta_path,
+                                         lambda v: isinstance(v, dict), "an object"),
+                                   model.head, taus, n_specs, f"{meta_path}: head_choice")
+            model.head_choice_, view = choice, choice.view
+            width = view["n_networks"] * view["n_bins"] * view.get("time_bins", 1)
+        head = read_npz(head_path, ("low", "high", "groups", "descriptors", "labels"))
+        model.quantizer_ = PercentileQuantizer(model.n_levels)
+        model.quantizer_.low_ = real_array(head["low"], (n_specs,), head_path, "low")
+        model.quantizer_.high_ = real_array(head["high"], (n_specs,), head_path, "high")
+        model.quantizer_.n_features_in_ = n_specs
+        groups, n_exc = head["groups"], model._snn_config().n_exc
+        shape = (n_specs, model.n_levels, model.neurons_per_level)
+        if groups.shape != shape or groups.dtype.kind not in "iu" or groups.min() < 0 \
+                or groups.max() >= n_exc:
+            got = f"{groups.dtype} shape {groups.shape}" + (
+                f", values in [{groups.min()}, {groups.max()}]"
+                if groups.size and groups.dtype.kind in "iu" else "")
+            raise InputError(f"{head_path}: groups must be ({n_specs} features x {model.n_levels} "
+                             f"levels x {model.neurons_per_level} neurons) excitatory indices in "
+                             f"[0, {n_exc}), got {got}")
+        model.groups_ = list(groups)
+        labels = head["labels"]
+        if labels.ndim != 1 or labels.size % len(taus) or labels.dtype.kind not in "iu" \
+                or not np.isin(labels, (0, 1)).all():
+            raise InputError(f"{head_path}: labels must be 0 (keep) / 1 (give), one per event "
+                             f"and training fraction ({len(taus)}), got {labels.dtype} shape "
+                             f"{labels.shape}")
+        descriptors = real_array(head["descriptors"], (labels.size, width), head_path,
+                                 "descriptors")
+        event_groups = head.get("groups_of_events")
+        n = labels.size // len(taus)
+        if event_groups is not None and event_groups.shape != (n,):
+            raise InputError(f"{head_path}: groups_of_events must hold one subject per event "
+                             f"({n}), got shape {event_groups.shape}")
         model.networks_ = [SpikingNetwork.load(directory / f"network_{j:02d}.npz")
-                           for j in range(len(model.feature_specs_))] if model.use_network else []
+                           for j in range(n_specs)] if model.use_network else []
+        for j, net in enumerate(model.networks_):  # built from the params: must agree with them
+            set_by_params = [(c.kernels, c.t_ms, c.i_stim, c.stdp.rule, c.n_presentations)
+                             for c in (net.config, model._snn_config())]
+            if set_by_params[0] != set_by_params[1]:
+                raise InputError(f"{directory / f'network_{j:02d}.npz'}: (kernels, t_ms, i_stim, "
+                                 f"stdp rule, n_presentations) {set_by_params[0]} differ from "
+                                 f"the params in model.json {set_by_params[1]}")
         model.training_logs_ = []
         model.train_descriptors_, model.train_labels_ = descriptors, labels
-        if model.head == "paper":
-            model.scaler_ = StandardScaler().fit(descriptors)
-            model.classifier_params_ = meta["classifier_params"]
-            model.classifier_ = fit_classifier(model.classifier, model.classifier_params_,
-                                               model.scaler_.transform(descriptors), labels,
-                                               model.random_state)
-        else:
-            c = meta["head_choice"]
-            model.head_choice_ = HeadChoice(c["params"], c["view"],
-                                            {float(t): float(v) for t, v in c["thresholds"]},
-                                            c["inner_f1"], [],
-                                            {float(t): h for t, h in c["per_tau"]})
-            taus = model._train_taus()
-            n = descriptors.shape[0] // len(taus)
-            per_tau = {t: descriptors[k * n:(k + 1) * n] for k, t in enumerate(taus)}
-            model.train_groups_ = event_groups
-            model.classifier_ = refit_ensemble(head_builder(model.head, model.random_state),
-                                               model.head_choice_, per_tau, labels[:n],
-                                               model.train_groups_, model.cv, model.random_state,
-                                               {name: b for name, b, _ in model._challengers()})
+        try:  # the head is refitted: anything it cannot learn from is a bad file
+            if model.head == "paper":
+                model.scaler_ = StandardScaler().fit(descriptors)
+                model.classifier_ = fit_classifier(model.classifier, model.classifier_params_,
+                                                   model.scaler_.transform(descriptors), labels,
+                                                   model.random_state)
+            else:
+                per_tau = {t: descriptors[k * n:(k + 1) * n] for k, t in enumerate(taus)}
+                model.train_groups_ = event_groups
+                model.classifier_ = refit_ensemble(head_builder(model.head, model.random_state),
+                                                   model.head_choice_, per_tau, labels[:n],
+                                                   model.train_groups_, model.cv,
+                                                   model.random_state,
+                                                   {name: b for name, b, _ in challengers})
+        except ValueError as exc:  # InputError and scikit-learn's errors about the parameters
+            raise InputError(f"{directory}: the saved head cannot be refitted: {exc}") from None
         return model
+
+
+def _saved_specs(value: object, path: Path, name: str, n_channels: int | None = None
+                 ) -> list[filters.FeatureSpec]:
+    """Field ``name`` of ``path``, a list of [channel, filter] pairs, as feature specs (with
+    ``n_channels``: at least one, each channel below it)."""
+    if not isinstance(value, list) or not all(isinstance(p, list) and len(p) == 2 for p in value) \
+            or (n_channels is not None and not value):
+        raise invalid(path, name, "a non-empty list of [channel, filter] pairs", value)
+    try:
+        specs = [filters.FeatureSpec(c, f) for c, f in value]
+    except ValueError as exc:
+        raise InputError(f"{path}: {name}: {exc}") from None
+    for spec in specs:
+        if n_channels is not None and spec.channel >= n_channels:
+            raise InputError(f"{path}: {name}: {spec} names channel {spec.channel}, the model "
+                             f"reads {n_channels} channels (n_features_in)")
+    return specs
+
+
+def _saved_choice(value: object, head: str, taus: list[float], n_specs: int, where: str
+                  ) -> HeadChoice:
+    """A saved ``head_choice``: the head's parameters (those of its grid), the view (bins, time
+    spans, up to ``n_specs`` networks, layout), one threshold per training fraction."""
+
+    def head_params(params: object, kind: str, name: str) -> dict:
+        grid = set(GRIDS[kind][0])
+        if not isinstance(params, dict) or set(params) != grid \
+                or not all(is_real(v) and v > 0 for v in params.values()):
+            raise invalid(where, name, f"the {kind} head's parameters {sorted(grid)} (numbers > 0)",
+                          params)
+        return params
+
+    params = head_params(field(value, "params", where), head, "field 'params'")
+    view = field(value, "view", where, lambda v: isinstance(v, dict), "an object")
+    for name, high in (("n_bins", None), ("n_networks", n_specs)):
+        field(view, name, f"{where}.view", lambda v: is_int(v, 1, high),
+              "an integer >= 1" + (f" and <= {high} (the features)" if high else ""))
+    if not is_int(view.get("time_bins", 1), low=1):
+        raise invalid(f"{where}.view", "field 'time_bins'", "an integer >= 1", view["time_bins"])
+    field(view, "layout", f"{where}.view", lambda v: v in LAYOUTS, f"one of {LAYOUTS}")
+    if view.get("fusion", "feature") not in FUSIONS:
+        raise invalid(f"{where}.view", "field 'fusion'", f"one of {FUSIONS}", view["fusion"])
+
+    def pairs(name: str, ok, what: str) -> dict:
+        items = field(value, name, where, lambda v: isinstance(v, list) and all(
+            isinstance(p, list) and len(p) == 2 and is_real(p[0]) and ok(p[1]) for p in v),
+            f"a list of [tau, {what}] pairs")
+        return {float(t): v for t, v in items}
+
+    thresholds = {t: float(v) for t, v in pairs("thresholds", is_real, "finite number").items()}
+    if sorted(thresholds) != taus:
+        raise invalid(where, "the taus of field 'thresholds'", f"the training fractions {taus}",
+                      sorted(thresholds))
+    per_tau = pairs("per_tau", lambda h: isinstance(h, dict) and h.get("head") in HEADS,
+                    f"{{head: one of {HEADS}, ...}}")
+    for t, h in per_tau.items():
+        head_params({k: v for k, v in h.items() if k not in ("head", "blend")}, h["head"],
+                    f"per_tau {t}")
+    return HeadChoice(params, view, thresholds, field(value, "inner_f1", where), [], per_tau)
 
 
 def stimulus_batch(stimuli: Sequence[np.ndarray], config: SNNConfig) -> SpikeBatch:

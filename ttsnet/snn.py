@@ -542,9 +542,14 @@ class SpikingNetwork:
             meta = json.loads(str(arrays["meta"]))
         except json.JSONDecodeError as exc:
             raise InputError(f"{path}: meta is not valid JSON ({exc})") from None
+        if not isinstance(meta, dict):
+            raise InputError(f"{path}: meta must be a JSON object, got {type(meta).__name__}")
         if meta.get("format") != "ttsnet.SpikingNetwork" or meta.get("version") != FORMAT_VERSION:
             raise InputError(f"{path}: unsupported format {meta.get('format')!r} "
                              f"version {meta.get('version')!r}")
+        if meta.get("seed") is not None and not is_int(meta["seed"], low=0):
+            raise InputError(f"{path}: meta seed must be an integer >= 0 (or null), got "
+                             f"{meta['seed']!r}")
         try:
             config = SNNConfig.from_dict(meta["config"])
             return cls(config, arrays["post"], arrays["delays"], arrays["weights"],

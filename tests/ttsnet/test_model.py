@@ -1,5 +1,7 @@
 """TTSNetClassifier: the scikit-learn contract, early prediction modes, persistence, bad input."""
 
+import json
+
 import numpy as np
 import pytest
 from sklearn.base import clone
@@ -7,6 +9,7 @@ from sklearn.metrics import f1_score
 from sklearn.pipeline import Pipeline
 
 from ttsnet.baselines.rf_stats import RFStatsClassifier
+from ttsnet.errors import InputError
 from ttsnet.filters import FeatureSpec
 from ttsnet.model import PAPER_PARAMS, TTSNetClassifier
 from ttsnet.preprocess import make_preprocessor
@@ -253,6 +256,111 @@ def test_save_and_load_give_identical_predictions(fitted, tmp_path):
     loaded = TTSNetClassifier.load(tmp_path / "m")
     assert np.array_equal(model.decision_function(X, tau=0.3), loaded.decision_function(X, tau=0.3))
     assert not list((tmp_path / "m").glob("*.pkl"))
+
+
+def edit_meta(directory, change):
+    path = directory / "model.json"
+    meta = json.loads(path.read_text())
+    change(meta)
+    path.write_text(json.dumps(meta))
+
+
+def edit_head(directory, change):
+    with np.load(directory / "head.npz") as data:
+        arrays = dict(data)
+    change(arrays)
+    np.savez(directory / "head.npz", **arrays)
+
+
+def set_first(name, value):
+    def change(arrays):
+        arrays[name].flat[0] = value
+    return change
+
+
+@pytest.mark.parametrize("change, message", [
+    pytest.param(lambda m: m["params"].update(foo=1),
+                 r"model.json: params: .*unexpected keyword argument 'foo'", id="unknown param"),
+    pytest.param(lambda m: m["params"].update(kernels="RS"),
+                 r"model.json: params: The 'kernels' parameter", id="kernels str"),
+    pytest.param(lambda m: m["params"].update(train_taus=[0.5, "x"]),
+                 r"model.json: params: train_taus must be a sequence of fractions of an event",
+                 id="tau str"),
+    pytest.param(lambda m: m.update(classes=[0, 1, 2]),
+                 r"model.json: field 'classes' must be two distinct labels", id="three classes"),
+    pytest.param(lambda m: m.update(feature_specs="ab"),
+                 r"model.json: field 'feature_specs' must be a non-empty list of \[channel, "
+                 r"filter\] pairs", id="specs str"),
+    pytest.param(lambda m: m["feature_specs"].__setitem__(0, [7, "identity"]),
+                 r"model.json: field 'feature_specs': .* names channel 7, the model reads 3",
+                 id="spec channel"),
+    pytest.param(lambda m: m.pop("head_choice"), r"model.json: missing field 'head_choice'",
+                 id="no head choice"),
+    pytest.param(lambda m: m["head_choice"].update(params={"foo": 1}),
+                 r"model.json: head_choice: field 'params' must be the nystroem head's parameters "
+                 r"\['C', 'g'\]", id="head params"),
+    pytest.param(lambda m: m["head_choice"]["thresholds"][0].__setitem__(1, float("nan")),
+                 r"model.json: head_choice: field 'thresholds' must be a list of \[tau, finite "
+                 r"number\] pairs", id="threshold NaN"),
+    pytest.param(lambda m: m["head_choice"]["thresholds"].pop(),
+                 r"head_choice: the taus of field 'thresholds' must be the training fractions",
+                 id="threshold missing"),
+    pytest.param(lambda m: m["head_choice"]["view"].update(n_networks=5),
+                 r"head_choice.view: field 'n_networks' must be an integer >= 1 and <= 2",
+                 id="view networks"),
+    pytest.param(lambda m: m["head_choice"]["view"].update(n_bins=7),
+                 r"head.npz: descriptors must be a \(240x14\) array .* got shape \(240, 20\)",
+                 id="view bins"),
+    pytest.param(lambda m: m["params"].update(t_ms=100),
+                 r"network_00.npz: \(kernels, t_ms, i_stim, stdp rule, n_presentations\) .* "
+                 r"differ from the params in model.json", id="network t_ms"),
+])
+def test_a_damaged_model_json_is_an_input_error_naming_the_file_and_field(fitted, tmp_path,
+                                                                         change, message):
+    # before: KeyError/TypeError/unpacking errors on load, scikit-learn's feature-count error
+    # or NaN scores at predict time, or a model that silently used the wrong thresholds
+    fitted[0].save(tmp_path / "m")
+    edit_meta(tmp_path / "m", change)
+    with pytest.raises(InputError, match=message):
+        TTSNetClassifier.load(tmp_path / "m")
+
+
+@pytest.mark.parametrize("change, message", [
+    pytest.param(lambda a: a.pop("low"), r"head.npz: missing arrays \['low'\]", id="no low"),
+    pytest.param(set_first("low", np.nan),
+                 r"head.npz: low must be a \(2\) array of finite numbers, got nan at \[0\]",
+                 id="low NaN"),
+    pytest.param(set_first("groups", 9999),
+                 r"head.npz: groups must be \(2 features x 40 levels x 5 neurons\) excitatory "
+                 r"indices in \[0, 200\)", id="groups range"),
+    pytest.param(set_first("descriptors", np.nan), r"head.npz: descriptors .* got nan at \[0, 0\]",
+                 id="descriptor NaN"),
+    pytest.param(lambda a: a.update(labels=a["labels"][:10]),
+                 r"head.npz: labels must be 0 \(keep\) / 1 \(give\), one per event and "
+                 r"training fraction", id="labels short"),
+])
+def test_damaged_head_arrays_are_an_input_error_naming_the_array(fitted, tmp_path, change, message):
+    # before: a KeyError, scikit-learn's NaN error, or an error only at predict time
+    fitted[0].save(tmp_path / "m")
+    edit_head(tmp_path / "m", change)
+    with pytest.raises(InputError, match=message):
+        TTSNetClassifier.load(tmp_path / "m")
+
+
+def test_saved_model_files_that_are_not_json_or_npz_name_the_file(fitted, tmp_path):
+    fitted[0].save(tmp_path / "m")
+    (tmp_path / "m" / "head.npz").write_text("not an archive")
+    with pytest.raises(InputError, match="head.npz: not a readable .npz file"):
+        TTSNetClassifier.load(tmp_path / "m")
+    (tmp_path / "m" / "head.npz").unlink()
+    with pytest.raises(InputError, match="head.npz: missing"):
+        TTSNetClassifier.load(tmp_path / "m")
+    (tmp_path / "m" / "model.json").write_text('{"format_version": 3, "par')
+    with pytest.raises(InputError, match="model.json: not valid JSON"):
+        TTSNetClassifier.load(tmp_path / "m")
+    (tmp_path / "m" / "model.json").write_text("[3]")
+    with pytest.raises(InputError, match="model.json: expected a JSON object, got list"):
+        TTSNetClassifier.load(tmp_path / "m")
 
 
 def test_total_norm_makes_each_network_descriptor_sum_to_one_over_the_prefix_window():

@@ -14,7 +14,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from ttsnet.errors import InputError
 from ttsnet.snn import (
+    FORMAT_VERSION,
     KERNELS,
     SNNConfig,
     SpikeBatch,
@@ -315,6 +317,23 @@ def test_load_rejects_a_tampered_file(tmp_path):
     (tmp_path / "junk.npz").write_bytes(b"not a zip")
     with pytest.raises(ValueError, match="junk.npz"):
         SpikingNetwork.load(tmp_path / "junk.npz")
+
+
+@pytest.mark.parametrize("meta, message", [
+    ("[1, 2]", "meta must be a JSON object, got list"),
+    ('{"format": "ttsnet.SpikingNetwork", "version": %d, "config": {}, "seed": "x"}',
+     "meta seed must be an integer >= 0"),
+])
+def test_load_rejects_meta_that_is_not_an_object_or_a_seed_that_is_not_an_integer(
+        tmp_path, meta, message):
+    # before: AttributeError on a list; a string seed loaded and failed only in train()
+    path = SpikingNetwork.build(SNNConfig(), seed=0).save(tmp_path / "net.npz")
+    with np.load(path) as data:
+        arrays = dict(data)
+    arrays["meta"] = np.array(meta.replace("%d", str(FORMAT_VERSION)))
+    np.savez(tmp_path / "bad.npz", **arrays)
+    with pytest.raises(InputError, match="bad.npz: " + message):
+        SpikingNetwork.load(tmp_path / "bad.npz")
 
 
 def test_spike_batch_rejects_bad_index():
