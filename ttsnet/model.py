@@ -568,9 +568,9 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         model.n_features_in_ = int(field(meta, "n_features_in", meta_path,
                                          lambda v: is_int(v, low=1), "an integer >= 1"))
         classes = field(meta, "classes", meta_path, lambda v: isinstance(v, list) and len(v) == 2
-                        and len(set(v)) == 2 and (all(is_real(c) for c in v)
-                                                  or all(isinstance(c, str) for c in v)),
-                        "two distinct labels (keep and give)")
+                        and len(set(v)) == 2 and any(all(ok(c) for c in v) for ok in (
+                            is_real, lambda c: isinstance(c, str), lambda c: isinstance(c, bool))),
+                        "two distinct labels of one kind (keep and give)")
         model.classes_ = np.unique(classes)  # files before 2026-12-17 list give last
         model.feature_specs_ = _saved_specs(field(meta, "feature_specs", meta_path), meta_path,
                                             "field 'feature_specs'", model.n_features_in_)

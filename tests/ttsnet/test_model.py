@@ -258,6 +258,17 @@ def test_save_and_load_give_identical_predictions(fitted, tmp_path):
     assert not list((tmp_path / "m").glob("*.pkl"))
 
 
+
+@pytest.mark.parametrize("labels", [(False, True), ("keep", "give")])
+def test_a_model_fitted_on_bool_or_named_labels_loads_with_them(tmp_path, labels):
+    X, y = toy_events()
+    named = np.where(np.asarray(y) == 1, labels[1], labels[0])
+    model = TTSNetClassifier(**FAST).fit(X, named)
+    model.save(tmp_path / "m")
+    loaded = TTSNetClassifier.load(tmp_path / "m")
+    assert loaded.classes_.tolist() == sorted(labels)
+    assert np.array_equal(loaded.predict(X), model.predict(X))
+
 def edit_meta(directory, change):
     path = directory / "model.json"
     meta = json.loads(path.read_text())
