@@ -59,13 +59,9 @@ are not public; the paper's own numbers are printed beside ours as anchors (TTSN
 measured on the project's 2-core machine.
 
 Figures 12, 13, 15, 16 and the bins and modes sweeps read the paper's protocol as this project
-first did (full-event heads, centred filters: `ttsnet.model.PAPER_PARAMS`); they were produced by
-`benchmarks/ttsnet_experiments.py`, which is now `python benchmarks/figures.py` (the same
-experiments, same reading) and were not rerun after the move. Figure 14 and `ornurse eval` use the
-early-prediction defaults (causal filters, prefix-trained heads, inner-fold thresholds). The
-surgeon calibration was produced by `benchmarks/calibrate_surgeon.py`, now
-`python benchmarks/calibration.py` (same options, comma-separated difficulties). The spiking-network
-speed and streaming tables were not rerun after this change.
+first did (full-event heads, centred filters: `ttsnet.model.PAPER_PARAMS`); Figure 14 and
+`ornurse eval` use the early-prediction defaults (causal filters, prefix-trained heads, inner-fold
+thresholds).
 """
 
 

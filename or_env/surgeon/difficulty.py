@@ -1,6 +1,6 @@
 """How clear the synthetic surgeon's cues are: the ``easy``, ``default`` and ``hard`` presets.
 
-Calibrated in docs/CORPUS.md (benchmarks/calibrate_surgeon.py).
+Calibrated in docs/CORPUS.md (python benchmarks/calibration.py).
 """
 
 from __future__ import annotations
