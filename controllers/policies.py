@@ -42,7 +42,7 @@ import numpy as np
 
 from controllers.actions import ASK, CANCEL, NOOP, PREPARE, PRESENT, fetch, park, stage
 from controllers.handover import PHASE_NAMES
-from ttsnet.checks import first_difference
+from ttsnet.checks import first_difference, is_int
 from ttsnet.errors import ConfigError, InputError
 
 _PHASE = {name: i for i, name in enumerate(PHASE_NAMES)}
@@ -294,8 +294,9 @@ class ProactiveConfig:
             if not 0.0 <= getattr(self, name) <= 1.0 and getattr(self, name) != float("inf"):
                 raise ConfigError(f"ProactiveConfig.{name} must lie in [0, 1] (or inf: never), "
                                   f"got {getattr(self, name)!r}")
-        if not isinstance(self.confirm_frames, int) or self.confirm_frames < 1:
+        if not is_int(self.confirm_frames, low=1):
             raise ConfigError(f"ProactiveConfig.confirm_frames must be a positive integer, got {self.confirm_frames!r}")
+        object.__setattr__(self, "confirm_frames", int(self.confirm_frames))
         if not self.sensor_timeout_s > 0 or not self.rate_hz > 0:
             raise ConfigError("ProactiveConfig: sensor_timeout_s > 0 and rate_hz > 0 are required")
 
@@ -449,8 +450,9 @@ class ProactiveV0Config:
         if not 0.0 <= self.prepare_threshold <= self.threshold <= 1.0:
             raise ConfigError("ProactiveV0Config: 0 <= prepare_threshold <= threshold <= 1 is required, "
                               f"got {self.prepare_threshold} and {self.threshold}")
-        if not isinstance(self.confirm_frames, int) or self.confirm_frames < 1:
+        if not is_int(self.confirm_frames, low=1):
             raise ConfigError(f"ProactiveV0Config.confirm_frames must be a positive integer, got {self.confirm_frames!r}")
+        object.__setattr__(self, "confirm_frames", int(self.confirm_frames))
         for name in ("cancel_after_s", "sensor_timeout_s", "rate_hz"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"ProactiveV0Config.{name} must be > 0, got {getattr(self, name)!r}")

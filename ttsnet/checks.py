@@ -22,9 +22,14 @@ def is_int(value: object, low: int | None = None, high: int | None = None) -> bo
 
 
 def is_real(value: object) -> bool:
-    """True for a finite Python or numpy real number (never a bool)."""
-    return (not isinstance(value, bool) and isinstance(value, numbers.Real)
-            and math.isfinite(value))
+    """True for a finite Python or numpy real number (never a bool) that a float can hold (an
+    integer of 400 digits is none: the checks' comparisons and the kernels need floats)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
 
 
 def first_difference(a: Sequence, b: Sequence) -> int | None:

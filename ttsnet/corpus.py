@@ -516,7 +516,9 @@ def save_corpus(corpus: Corpus, path: str | Path, *, float_format: str = "%.7g")
     corpus.validate()
     path = Path(path)
     path.mkdir(parents=True, exist_ok=True)
-    meta = {"rate_hz": corpus.rate_hz, "channels": list(corpus.channels),
+    rate = corpus.rate_hz  # a numpy scalar passes validate() but is no JSON number
+    meta = {"rate_hz": rate.item() if isinstance(rate, np.generic) else rate,
+            "channels": list(corpus.channels),
             "instruments": list(corpus.instruments)}
     (path / META_FILE).write_text(json.dumps(meta, indent=1) + "\n", encoding="utf-8")
     with open(path / EVENTS_FILE, "w", newline="", encoding="utf-8") as fh:

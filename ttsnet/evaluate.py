@@ -26,7 +26,6 @@ filters, RS+FS, ...), for comparison.
 
 from __future__ import annotations
 
-import math
 import time
 import warnings
 from dataclasses import asdict, dataclass, field, replace
@@ -39,7 +38,7 @@ from ttsnet.baselines.hmm import hmm_method
 from ttsnet.baselines.ishii import ishii_method
 from ttsnet.baselines.rf_stats import rf_stats_method
 from ttsnet.baselines.snn_png import snn_png_method
-from ttsnet.checks import is_int
+from ttsnet.checks import is_int, is_real
 from ttsnet.corpus import Corpus
 from ttsnet.encoding import prefix_length
 from ttsnet.filters import LEAD_FRAMES
@@ -158,8 +157,7 @@ class EvalConfig:
         if len(set(keys)) != len(keys):
             raise ConfigError(f"taus: each tau once, got {list(self.taus)} (results are keyed "
                               f"by tau to 6 decimals)")
-        if not (isinstance(self.i_stim, (int, float)) and math.isfinite(self.i_stim)
-                and self.i_stim > 0):
+        if not is_real(self.i_stim) or self.i_stim <= 0:
             raise ConfigError(f"i_stim must be a finite current > 0, got {self.i_stim!r}")
         if self.reading == "paper" and self.i_stim != I_STIM:
             raise ConfigError("i_stim applies to the default reading; the paper reading "

@@ -192,7 +192,7 @@ def rank_features(segments, labels, channels, *, n_levels: int = 8, causal: bool
     """
     from ttsnet.encoding import prefix_length  # encoding does not import filters: no cycle
 
-    if not isinstance(n_levels, int) or n_levels < 2:
+    if not is_int(n_levels, low=2):
         raise InputError(f"rank_features: n_levels must be an integer >= 2, got {n_levels!r}")
     segs, y = _check_segments(segments, labels, channels)
     if any(s.shape[0] <= lead_in for s in segs):

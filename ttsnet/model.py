@@ -563,6 +563,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
             model = cls(**params)
             model._validate_params()
             challengers, taus = model._check_params()
+            model._snn_config()  # kernels, currents and STDP rule
         except (TypeError, ValueError) as exc:  # unknown names; values of the wrong type or range
             raise InputError(f"{meta_path}: params: {exc}") from None
         model.n_features_in_ = int(field(meta, "n_features_in", meta_path,
@@ -699,8 +700,16 @@ def _saved_choice(value: object, head: str, taus: list[float], n_specs: int, whe
     per_tau = pairs("per_tau", lambda h: isinstance(h, dict) and h.get("head") in HEADS,
                     f"{{head: one of {HEADS}, ...}}")
     for t, h in per_tau.items():
+        if t not in taus:
+            raise invalid(where, "the taus of field 'per_tau'", f"among the training fractions "
+                          f"{taus}", sorted(per_tau))
         head_params({k: v for k, v in h.items() if k not in ("head", "blend")}, h["head"],
                     f"per_tau {t}")
+        blend = h.get("blend")
+        if "blend" in h and not (isinstance(blend, list) and len(blend) == 2
+                                 and all(is_real(w) for w in blend)):
+            raise invalid(where, f"per_tau {t} blend", "two finite weights (chosen head, "
+                          "challenger)", h["blend"])
     return HeadChoice(params, view, thresholds, field(value, "inner_f1", where), [], per_tau)
 
 

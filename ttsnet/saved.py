@@ -41,8 +41,12 @@ def json_object(text: str, source: object) -> dict:
 
 
 def read_json(path: Path) -> dict:
-    """The JSON object in the file ``path``."""
-    return json_object(path.read_text(), path)
+    """The JSON object in the file ``path`` (UTF-8)."""
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{path}: not UTF-8 text ({exc})") from None
+    return json_object(text, path)
 
 
 def field(data: dict, name: str, source: object, ok: Callable[[Any], bool] | None = None,
@@ -88,8 +92,8 @@ def read_npz(path: Path, names: Sequence[str]) -> dict[str, np.ndarray]:
             raise ValueError("a single .npy array, not an .npz archive")
         with data:
             arrays = {k: data[k] for k in data.files}
-    except (OSError, ValueError, zipfile.BadZipFile) as exc:
-        raise InputError(f"{path}: not a readable .npz file ({exc})") from None
+    except (OSError, EOFError, ValueError, zipfile.BadZipFile) as exc:  # EOFError: an empty file
+        raise InputError(f"{path}: not a readable .npz file ({exc or type(exc).__name__})") from None
     missing = [n for n in names if n not in arrays]
     if missing:
         raise InputError(f"{path}: missing arrays {missing}")

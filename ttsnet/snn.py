@@ -31,9 +31,10 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from ttsnet.checks import is_int
 from ttsnet import snn_kernels as K
+from ttsnet.checks import is_int, is_real
 from ttsnet.errors import ConfigError, InputError
+from ttsnet.saved import read_npz
 
 # Paper Table 1 (Izhikevich 2003): (a, b, c, d) of each neuron kernel.
 KERNELS: dict[str, tuple[float, float, float, float]] = {
@@ -53,6 +54,15 @@ FORMAT_VERSION = 1
 
 
 STDP_RULES = ("pair", "reference")
+
+
+def _plain_numbers(config, floats: Sequence[str], ints: Sequence[str]) -> None:
+    """Hold checked numeric fields of a frozen config as Python floats and ints: a numpy scalar
+    passes the checks, but saving the config (JSON) needs plain numbers."""
+    for name in floats:
+        object.__setattr__(config, name, float(getattr(config, name)))
+    for name in ints:
+        object.__setattr__(config, name, int(getattr(config, name)))
 
 
 @dataclass(frozen=True)
@@ -78,21 +88,23 @@ class STDPConfig:
     def __post_init__(self) -> None:
         for name in ("a_plus", "a_minus", "ref_drift"):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and 0 <= value <= FLOAT32_MAX):
+            if not (is_real(value) and 0 <= value <= FLOAT32_MAX):
                 raise ConfigError(f"STDPConfig.{name} must be a finite number >= 0 (within "
                                   f"float32), got {value!r}")
         for name in ("tau_plus_ms", "tau_minus_ms"):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            if not (is_real(value) and value > 0):
                 raise ConfigError(f"STDPConfig.{name} must be a finite number > 0 ms, got {value!r}")
         if self.rule not in STDP_RULES:
             raise ConfigError(f"STDPConfig.rule must be one of {STDP_RULES}, got {self.rule!r}")
-        if not (isinstance(self.ref_period_ms, int) and self.ref_period_ms >= 1):
+        if not is_int(self.ref_period_ms, low=1):
             raise ConfigError(
                 f"STDPConfig.ref_period_ms must be an integer >= 1, got {self.ref_period_ms!r}")
-        if not (isinstance(self.ref_sd_decay, (int, float)) and 0 <= self.ref_sd_decay <= 1):
+        if not (is_real(self.ref_sd_decay) and 0 <= self.ref_sd_decay <= 1):
             raise ConfigError(
                 f"STDPConfig.ref_sd_decay must be in [0, 1], got {self.ref_sd_decay!r}")
+        _plain_numbers(self, ("a_plus", "a_minus", "ref_drift", "tau_plus_ms", "tau_minus_ms",
+                              "ref_sd_decay"), ("ref_period_ms",))
 
 
 @dataclass(frozen=True)
@@ -131,7 +143,7 @@ class SNNConfig:
                 " neurons project to distinct excitatory targets only")
         for name in ("w_exc", "w_inh", "w_max", "i_stim", "v_peak"):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and abs(value) <= FLOAT32_MAX):
+            if not (is_real(value) and abs(value) <= FLOAT32_MAX):
                 raise ConfigError(f"SNNConfig.{name} must be a finite number (within float32, "
                                   f"which the kernels use), got {value!r}")
         if not self.i_stim > 0:
@@ -160,6 +172,8 @@ class SNNConfig:
         if not isinstance(self.stdp, STDPConfig):
             raise ConfigError(
                 f"SNNConfig.stdp must be an STDPConfig, got {type(self.stdp).__name__}")
+        _plain_numbers(self, ("w_exc", "w_inh", "w_max", "i_stim", "v_peak"),
+                       ("n_exc", "n_inh", "n_synapses", "max_delay_ms", "t_ms", "n_presentations"))
 
     @property
     def n_neurons(self) -> int:
@@ -530,14 +544,7 @@ class SpikingNetwork:
     def load(cls, path: str | Path) -> SpikingNetwork:
         """Read a file written by :meth:`save`; every array and field is validated."""
         path = Path(path)
-        try:
-            with np.load(path, allow_pickle=False) as data:
-                arrays = {k: data[k] for k in data.files}
-        except (OSError, ValueError) as exc:
-            raise InputError(f"{path}: not a readable .npz network file ({exc})") from None
-        missing = {"post", "delays", "weights", "meta"} - set(arrays)
-        if missing:
-            raise InputError(f"{path}: missing arrays {sorted(missing)}")
+        arrays = read_npz(path, ("post", "delays", "weights", "meta"))
         try:
             meta = json.loads(str(arrays["meta"]))
         except json.JSONDecodeError as exc:

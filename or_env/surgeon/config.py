@@ -51,18 +51,14 @@ class SurgeonConfig:
     waiting: WaitingConfig = field(default_factory=WaitingConfig)
 
     def __post_init__(self) -> None:
-        if not isinstance(self.n_subjects, int) or self.n_subjects < 1:
-            raise ConfigError(f"SurgeonConfig.n_subjects must be a positive integer, got {self.n_subjects!r}")
-        if not isinstance(self.n_trials, int) or self.n_trials < 1:
-            raise ConfigError(f"SurgeonConfig.n_trials must be a positive integer, got {self.n_trials!r}")
-        if not is_int(self.seed, low=0):
-            raise ConfigError(f"SurgeonConfig.seed must be a non-negative integer, got {self.seed!r}")
+        for name, low in (("n_subjects", 1), ("n_trials", 1), ("seed", 0), ("keep_margin", 0)):
+            value = getattr(self, name)
+            if not is_int(value, low=low):
+                raise ConfigError(f"SurgeonConfig.{name} must be an integer >= {low}, got {value!r}")
+            object.__setattr__(self, name, int(value))  # a numpy integer would not go into JSON
         if self.difficulty not in DIFFICULTIES:
             raise ConfigError(f"SurgeonConfig.difficulty must be one of {sorted(DIFFICULTIES)}, "
                               f"got {self.difficulty!r}")
-        if not isinstance(self.keep_margin, int) or self.keep_margin < 0:
-            raise ConfigError("SurgeonConfig.keep_margin must be a non-negative integer, "
-                              f"got {self.keep_margin!r}")
         lo, hi = self.event_frames
         if not 4 <= lo <= hi:
             raise ConfigError(f"SurgeonConfig.event_frames must satisfy 4 <= lo <= hi, got {self.event_frames}")

@@ -69,6 +69,9 @@ def writable_dir(text: str) -> Path:
         raise argparse.ArgumentTypeError(f"{path} exists and is not a directory")
     existing = path
     while not existing.exists() and existing.parent != existing:
+        if existing.is_symlink():  # dangling, or a loop: mkdir would fail after the work
+            raise argparse.ArgumentTypeError(f"cannot create {path}: {existing} is a symbolic "
+                                             f"link to nothing")
         existing = existing.parent
     if not existing.is_dir():
         raise argparse.ArgumentTypeError(f"cannot create {path}: {existing} is not a directory")

@@ -80,6 +80,15 @@ def test_output_paths_blocked_by_a_file_are_refused(tmp_path, make):
         make(str(tmp_path / "f" / "x"))
 
 
+@pytest.mark.parametrize("make", [writable_dir, writable_file])
+def test_output_paths_through_a_dangling_link_are_refused_before_any_work(tmp_path, make):
+    (tmp_path / "out").symlink_to(tmp_path / "nowhere")
+    with pytest.raises(argparse.ArgumentTypeError, match="symbolic link to nothing"):
+        make(str(tmp_path / "out" / "x"))
+    with pytest.raises(argparse.ArgumentTypeError, match="symbolic link to nothing"):
+        writable_dir(str(tmp_path / "out"))
+
+
 def test_writable_file_refuses_a_directory(tmp_path):
     with pytest.raises(argparse.ArgumentTypeError, match="is a directory"):
         writable_file(str(tmp_path))

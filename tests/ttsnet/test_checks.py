@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from hypothesis import given, strategies as st
@@ -10,7 +12,7 @@ from ttsnet.checks import first_difference, is_int, is_real
 from ttsnet.errors import ConfigError, InputError
 from ttsnet.filters import select_features
 from ttsnet.nhnf import nhnf
-from ttsnet.snn import SpikeBatch
+from ttsnet.snn import SNNConfig, SpikeBatch, STDPConfig
 from ttsnet.streaming import StreamingConfig
 
 
@@ -39,8 +41,8 @@ def test_is_real_accepts_finite_floats_numpy_floats_and_integers(value, whole):
 
 
 @pytest.mark.parametrize("value", [float("nan"), float("inf"), -np.inf, True, np.True_, "1.5",
-                                   None, 1j, np.array(0.5)])
-def test_is_real_refuses_non_finite_bools_text_complex_and_arrays(value):
+                                   None, 1j, np.array(0.5), 10 ** 400])
+def test_is_real_refuses_non_finite_bools_text_complex_arrays_and_ints_no_float_holds(value):
     assert not is_real(value)
 
 
@@ -67,3 +69,20 @@ def test_first_difference_is_the_first_index_where_the_lists_disagree(a, b):
     else:
         assert a[:j] == b[:j]
         assert j == min(len(a), len(b)) or a[j] != b[j]
+
+
+def test_configs_refuse_bools_and_hold_numpy_numbers_as_plain_ones_that_json_can_write():
+    from controllers.policies import ProactiveConfig  # the layers above use the same checks
+    from or_env.surgeon import SurgeonConfig
+
+    with pytest.raises(ConfigError, match="SurgeonConfig.n_subjects must be an integer >= 1"):
+        SurgeonConfig(n_subjects=True)
+    with pytest.raises(ConfigError, match="ProactiveConfig.confirm_frames"):
+        ProactiveConfig(confirm_frames=True)
+    with pytest.raises(ConfigError, match="SNNConfig.w_exc"):
+        SNNConfig(w_exc=True)
+    config = SNNConfig(w_exc=np.float32(5), n_exc=np.int64(200),
+                       stdp=STDPConfig(a_plus=np.float32(0.5)))
+    assert json.loads(json.dumps(config.to_dict()))["n_exc"] == 200
+    assert SurgeonConfig(n_subjects=np.int64(3)).n_subjects == 3
+    assert type(ProactiveConfig(confirm_frames=np.int64(3)).confirm_frames) is int

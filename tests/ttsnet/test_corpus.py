@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
-from ttsnet.corpus import Corpus, Event, Recording, load_corpus, save_corpus
+from ttsnet.corpus import Corpus, Event, Recording, load_corpus, requests_corpus, save_corpus
 
 CHANNELS = ["a.x", "b.y", "c.z"]
 INSTRUMENTS = ["knife", "clamp"]
@@ -517,3 +517,12 @@ def test_requests_corpus_is_the_inverse_of_instrument_sequences():
     corpus = requests_corpus(sequences, ["scalpel", "forceps", "needle"])
     assert corpus.instrument_sequences() == sequences
     assert corpus.channels == [] and corpus.recordings == {} and corpus.subjects == ["A", "B"]
+
+
+def test_a_corpus_with_a_numpy_rate_saves_as_a_plain_number(tmp_path):
+    import dataclasses
+
+    corpus = dataclasses.replace(requests_corpus({("S01", 1): ["a", "b"]}, ["a", "b"]),
+                                 rate_hz=np.float32(50))
+    save_corpus(corpus, tmp_path / "c")
+    assert json.loads((tmp_path / "c" / "meta.json").read_text())["rate_hz"] == 50.0

@@ -322,6 +322,20 @@ def set_first(name, value):
     pytest.param(lambda m: m["head_choice"]["view"].update(n_bins=7),
                  r"head.npz: descriptors must be a \(240x14\) array .* got shape \(240, 20\)",
                  id="view bins"),
+    pytest.param(lambda m: m["params"].update(kernels=["XX", "YY"]),
+                 r"model.json: params: SNNConfig.kernels\[0\]: unknown excitatory kernel 'XX'",
+                 id="kernels"),
+    pytest.param(lambda m: m["head_choice"].update(params={"C": 10 ** 400, "g": 0.3}),
+                 r"model.json: head_choice: field 'params' must be the nystroem head's",
+                 id="head C of 400 digits"),
+    pytest.param(lambda m: m["head_choice"].update(per_tau=[[0.15, {"head": "trees",
+                                                                     "min_samples_leaf": 5}]]),
+                 r"head_choice: the taus of field 'per_tau' must be among the training fractions",
+                 id="per-tau tau"),
+    pytest.param(lambda m: m["head_choice"].update(per_tau=[[m["head_choice"]["thresholds"][0][0],
+                                                             {"head": "trees", "min_samples_leaf": 5,
+                                                              "blend": None}]]),
+                 r"head_choice: per_tau .* blend must be two finite weights", id="blend null"),
     pytest.param(lambda m: m["params"].update(t_ms=100),
                  r"network_00.npz: \(kernels, t_ms, i_stim, stdp rule, n_presentations\) .* "
                  r"differ from the params in model.json", id="network t_ms"),
@@ -360,8 +374,13 @@ def test_damaged_head_arrays_are_an_input_error_naming_the_array(fitted, tmp_pat
 
 def test_saved_model_files_that_are_not_json_or_npz_name_the_file(fitted, tmp_path):
     fitted[0].save(tmp_path / "m")
-    (tmp_path / "m" / "head.npz").write_text("not an archive")
-    with pytest.raises(InputError, match="head.npz: not a readable .npz file"):
+    for junk in (b"not an archive", b""):  # b"": numpy's EOFError
+        (tmp_path / "m" / "head.npz").write_bytes(junk)
+        with pytest.raises(InputError, match="head.npz: not a readable .npz file"):
+            TTSNetClassifier.load(tmp_path / "m")
+    fitted[0].save(tmp_path / "m")
+    (tmp_path / "m" / "network_00.npz").write_bytes(b"")
+    with pytest.raises(InputError, match="network_00.npz: not a readable .npz file"):
         TTSNetClassifier.load(tmp_path / "m")
     (tmp_path / "m" / "head.npz").unlink()
     with pytest.raises(InputError, match="head.npz: missing"):
@@ -371,6 +390,9 @@ def test_saved_model_files_that_are_not_json_or_npz_name_the_file(fitted, tmp_pa
         TTSNetClassifier.load(tmp_path / "m")
     (tmp_path / "m" / "model.json").write_text("[3]")
     with pytest.raises(InputError, match="model.json: expected a JSON object, got list"):
+        TTSNetClassifier.load(tmp_path / "m")
+    (tmp_path / "m" / "model.json").write_bytes(b'{"format_version": "\xff"}')
+    with pytest.raises(InputError, match="model.json: not UTF-8 text"):
         TTSNetClassifier.load(tmp_path / "m")
 
 

@@ -304,13 +304,24 @@ def test_damaged_saved_hmm_arrays_are_an_input_error_naming_the_array(fitted, tm
 
 def test_saved_hmm_files_that_are_not_json_or_npz_name_the_file(fitted, tmp_path):
     directory = fitted.save(tmp_path / "hmm")
-    (directory / "instrument_hmm.npz").write_text("not an archive")
-    with pytest.raises(InputError, match="instrument_hmm.npz: not a readable .npz file"):
-        InstrumentHMM.load(directory)
+    for junk in (b"not an archive", b""):  # b"": numpy's EOFError
+        (directory / "instrument_hmm.npz").write_bytes(junk)
+        with pytest.raises(InputError, match="instrument_hmm.npz: not a readable .npz file"):
+            InstrumentHMM.load(directory)
     (directory / "instrument_hmm.json").write_text('{"params": {')
     with pytest.raises(InputError, match="instrument_hmm.json: not valid JSON"):
         InstrumentHMM.load(directory)
 
+
+
+def test_an_hmm_fitted_on_bool_labels_saves_and_loads(tmp_path):
+    rng = np.random.default_rng(0)
+    X = rng.integers(0, 4, size=(60, 3))
+    y = rng.integers(1, 4, size=60) % 2 == 0
+    model = InstrumentHMM(random_state=0, n_restarts=2, n_iter=20).fit(X, y)
+    loaded = InstrumentHMM.load(model.save(tmp_path / "hmm"))
+    assert loaded.classes_.tolist() == [False, True]
+    assert np.array_equal(loaded.predict(X), model.predict(X))
 
 def test_clone_copies_parameters_and_an_unfitted_model_refuses_to_predict():
     model = InstrumentHMM(n_symbols=7, n_states=3, random_state=4)

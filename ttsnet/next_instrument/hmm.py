@@ -342,8 +342,8 @@ class InstrumentHMM(ClassifierMixin, BaseEstimator):
         except (TypeError, ValueError) as exc:  # unknown names; values out of range
             raise InputError(f"{path}: field 'params': {exc}") from None
         classes = field(meta, "classes", path, _class_labels,
-                        "a non-empty list of distinct class labels (all numbers or all "
-                        "strings), increasing")
+                        "a non-empty list of distinct class labels (all numbers, all strings "
+                        "or all bools), increasing")
         n = len(classes)
 
         def per_class(name: str, ok, what: str) -> list:
@@ -387,10 +387,11 @@ class InstrumentHMM(ClassifierMixin, BaseEstimator):
 
 
 def _class_labels(value: object) -> bool:
-    """Whether ``value`` is what ``classes_.tolist()`` saves: distinct numbers or distinct
-    strings, increasing (as :func:`numpy.unique` returns them)."""
+    """Whether ``value`` is what ``classes_.tolist()`` saves: distinct numbers, strings or bools
+    (one kind), increasing (as :func:`numpy.unique` returns them)."""
     if not isinstance(value, list) or not value:
         return False
-    if not (all(is_real(c) for c in value) or all(isinstance(c, str) for c in value)):
+    if not any(all(ok(c) for c in value) for ok in (is_real, lambda c: isinstance(c, str),
+                                                     lambda c: isinstance(c, bool))):
         return False
     return value == sorted(set(value))
