@@ -498,7 +498,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         check_is_fitted(self, "classifier_")
         directory = Path(directory)
         directory.mkdir(parents=True, exist_ok=True)
-        params = self.get_params()
+        params = jsonable(self.get_params())  # numpy numbers (i_stim=np.float32(20)) as plain ones
         for name in ("kernels", "objective_taus"):
             params[name] = [v if isinstance(v, str) else float(v) for v in params[name]]
         for name in ("train_taus", "selection_taus"):

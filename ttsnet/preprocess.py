@@ -33,6 +33,7 @@ from sklearn.base import BaseEstimator, TransformerMixin, _fit_context
 from sklearn.pipeline import Pipeline
 from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
+from ttsnet.checks import is_real
 from ttsnet.errors import InputError
 from ttsnet.sklearn_api import check_frames
 
@@ -163,7 +164,7 @@ def _per_channel(value, m: int, what: str) -> np.ndarray:
 
 
 def _check_alpha(alpha) -> None:
-    if not isinstance(alpha, (int, float)) or not 0.0 < float(alpha) <= 1.0:
+    if not is_real(alpha) or not 0.0 < alpha <= 1.0:
         raise InputError(f"EWMA weight alpha must lie in (0, 1], got {alpha!r}")
 
 

@@ -269,6 +269,14 @@ def test_a_model_fitted_on_bool_or_named_labels_loads_with_them(tmp_path, labels
     assert loaded.classes_.tolist() == sorted(labels)
     assert np.array_equal(loaded.predict(X), model.predict(X))
 
+
+def test_a_model_with_numpy_number_parameters_saves_and_loads(tmp_path):
+    X, y = toy_events()
+    model = TTSNetClassifier(**{**FAST, "i_stim": np.float32(20.0), "n_bins": np.int64(10)}).fit(X, y)
+    model.save(tmp_path / "m")  # before: TypeError, float32 is not JSON serializable
+    loaded = TTSNetClassifier.load(tmp_path / "m")
+    assert loaded.i_stim == 20.0 and np.array_equal(loaded.predict(X), model.predict(X))
+
 def edit_meta(directory, change):
     path = directory / "model.json"
     meta = json.loads(path.read_text())

@@ -53,6 +53,7 @@ from sklearn.exceptions import NotFittedError
 from sklearn.utils._param_validation import HasMethods, Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
 
+from ttsnet.checks import is_real
 from ttsnet.baselines.inputs import check_events
 from ttsnet.sklearn_api import encode_labels, event_list_tags, give_labels, positive_score
 from ttsnet.encoding import prefix_length
@@ -275,7 +276,7 @@ def similarity_matrix(queries: GroupSequences, templates: GroupSequences,
 
 
 def _check_threshold(threshold) -> float:
-    if not isinstance(threshold, (int, float, np.floating)) or not 0.0 < float(threshold) <= 1.0:
+    if not is_real(threshold) or not 0.0 < threshold <= 1.0:
         raise InputError(f"Jaccard threshold must lie in (0, 1], got {threshold!r}")
     return float(threshold)
 
