@@ -60,7 +60,7 @@ from ttsnet.heads import FUSIONS, GRIDS, HEADS, LAYOUTS, HeadChoice, check_fract
 from ttsnet.nhnf import AXES, NORMS, nhnf
 from ttsnet.quantize import PercentileQuantizer
 from ttsnet.report import jsonable
-from ttsnet.saved import field, invalid, read_json, read_npz, real_array
+from ttsnet.saved import class_labels, field, invalid, read_json, read_npz, real_array
 from ttsnet.sklearn_api import encode_labels, event_list_tags, give_column, give_labels, positive_score
 from ttsnet.snn import STDP_RULES, SNNConfig, SpikeBatch, SpikingNetwork, STDPConfig
 
@@ -568,9 +568,8 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
             raise InputError(f"{meta_path}: params: {exc}") from None
         model.n_features_in_ = int(field(meta, "n_features_in", meta_path,
                                          lambda v: is_int(v, low=1), "an integer >= 1"))
-        classes = field(meta, "classes", meta_path, lambda v: isinstance(v, list) and len(v) == 2
-                        and len(set(v)) == 2 and any(all(ok(c) for c in v) for ok in (
-                            is_real, lambda c: isinstance(c, str), lambda c: isinstance(c, bool))),
+        classes = field(meta, "classes", meta_path,
+                        lambda v: class_labels(v) and len(v) == len(set(v)) == 2,
                         "two distinct labels of one kind (keep and give)")
         model.classes_ = np.unique(classes)  # files before 2026-12-17 list give last
         model.feature_specs_ = _saved_specs(field(meta, "feature_specs", meta_path), meta_path,

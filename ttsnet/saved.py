@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from ttsnet.checks import is_real
 from ttsnet.errors import InputError
 
 
@@ -60,6 +61,14 @@ def field(data: dict, name: str, source: object, ok: Callable[[Any], bool] | Non
     if ok is not None and not ok(value):
         raise invalid(source, f"field {name!r}", expected, value)
     return value
+
+
+def class_labels(value: Any) -> bool:
+    """Whether ``value`` is a list of saved class labels (``classes_.tolist()``): not empty, all
+    numbers, all strings or all bools (labels of one kind, as a fit accepts them)."""
+    return isinstance(value, list) and bool(value) and any(
+        all(ok(c) for c in value)
+        for ok in (is_real, lambda c: isinstance(c, str), lambda c: isinstance(c, bool)))
 
 
 def real_array(value: Any, shape: tuple[int, ...], source: object, name: str,

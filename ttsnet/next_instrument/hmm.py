@@ -22,11 +22,11 @@ from sklearn.utils._param_validation import Interval
 from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-from ttsnet.checks import is_int, is_real
+from ttsnet.checks import is_int
 from ttsnet.errors import InputError
 from ttsnet.hmm_logging import quiet_hmmlearn
 from ttsnet.next_instrument.sequences import integer_ids, random_oversample
-from ttsnet.saved import field, read_json, read_npz, real_array
+from ttsnet.saved import class_labels, field, read_json, read_npz, real_array
 
 _MODEL_FILE = "instrument_hmm.json"
 _ARRAYS_FILE = "instrument_hmm.npz"
@@ -389,9 +389,4 @@ class InstrumentHMM(ClassifierMixin, BaseEstimator):
 def _class_labels(value: object) -> bool:
     """Whether ``value`` is what ``classes_.tolist()`` saves: distinct numbers, strings or bools
     (one kind), increasing (as :func:`numpy.unique` returns them)."""
-    if not isinstance(value, list) or not value:
-        return False
-    if not any(all(ok(c) for c in value) for ok in (is_real, lambda c: isinstance(c, str),
-                                                     lambda c: isinstance(c, bool))):
-        return False
-    return value == sorted(set(value))
+    return class_labels(value) and value == sorted(set(value))
