@@ -42,7 +42,7 @@ import numpy as np
 
 from controllers.actions import ASK, CANCEL, NOOP, PREPARE, PRESENT, fetch, park, stage
 from controllers.handover import PHASE_NAMES
-from ttsnet.checks import first_difference, is_int
+from ttsnet.checks import first_difference, is_int, plain_numbers
 from ttsnet.errors import ConfigError, InputError
 
 _PHASE = {name: i for i, name in enumerate(PHASE_NAMES)}
@@ -296,7 +296,7 @@ class ProactiveConfig:
                                   f"got {getattr(self, name)!r}")
         if not is_int(self.confirm_frames, low=1):
             raise ConfigError(f"ProactiveConfig.confirm_frames must be a positive integer, got {self.confirm_frames!r}")
-        object.__setattr__(self, "confirm_frames", int(self.confirm_frames))
+        plain_numbers(self, ints=("confirm_frames",))
         if not self.sensor_timeout_s > 0 or not self.rate_hz > 0:
             raise ConfigError("ProactiveConfig: sensor_timeout_s > 0 and rate_hz > 0 are required")
 
@@ -452,7 +452,7 @@ class ProactiveV0Config:
                               f"got {self.prepare_threshold} and {self.threshold}")
         if not is_int(self.confirm_frames, low=1):
             raise ConfigError(f"ProactiveV0Config.confirm_frames must be a positive integer, got {self.confirm_frames!r}")
-        object.__setattr__(self, "confirm_frames", int(self.confirm_frames))
+        plain_numbers(self, ints=("confirm_frames",))
         for name in ("cancel_after_s", "sensor_timeout_s", "rate_hz"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"ProactiveV0Config.{name} must be > 0, got {getattr(self, name)!r}")

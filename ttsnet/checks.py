@@ -32,6 +32,15 @@ def is_real(value: object) -> bool:
         return False
 
 
+def plain_numbers(config: object, floats: Sequence[str] = (), ints: Sequence[str] = ()) -> None:
+    """Hold checked numeric fields of a (frozen) config as Python floats and ints: a numpy scalar
+    passes :func:`is_int` / :func:`is_real`, but saving the config as JSON needs plain numbers."""
+    for name in floats:
+        object.__setattr__(config, name, float(getattr(config, name)))
+    for name in ints:
+        object.__setattr__(config, name, int(getattr(config, name)))
+
+
 def first_difference(a: Sequence, b: Sequence) -> int | None:
     """Where two sequences (of channel names, say) first differ: an index, the shorter length when
     one is a prefix of the other, None when they are equal (for error messages that name the

@@ -32,7 +32,7 @@ import numba
 import numpy as np
 
 from ttsnet import snn_kernels as K
-from ttsnet.checks import is_int, is_real
+from ttsnet.checks import is_int, is_real, plain_numbers
 from ttsnet.errors import ConfigError, InputError
 from ttsnet.saved import read_npz
 
@@ -54,15 +54,6 @@ FORMAT_VERSION = 1
 
 
 STDP_RULES = ("pair", "reference")
-
-
-def _plain_numbers(config, floats: Sequence[str], ints: Sequence[str]) -> None:
-    """Hold checked numeric fields of a frozen config as Python floats and ints: a numpy scalar
-    passes the checks, but saving the config (JSON) needs plain numbers."""
-    for name in floats:
-        object.__setattr__(config, name, float(getattr(config, name)))
-    for name in ints:
-        object.__setattr__(config, name, int(getattr(config, name)))
 
 
 @dataclass(frozen=True)
@@ -103,7 +94,7 @@ class STDPConfig:
         if not (is_real(self.ref_sd_decay) and 0 <= self.ref_sd_decay <= 1):
             raise ConfigError(
                 f"STDPConfig.ref_sd_decay must be in [0, 1], got {self.ref_sd_decay!r}")
-        _plain_numbers(self, ("a_plus", "a_minus", "ref_drift", "tau_plus_ms", "tau_minus_ms",
+        plain_numbers(self, ("a_plus", "a_minus", "ref_drift", "tau_plus_ms", "tau_minus_ms",
                               "ref_sd_decay"), ("ref_period_ms",))
 
 
@@ -172,7 +163,7 @@ class SNNConfig:
         if not isinstance(self.stdp, STDPConfig):
             raise ConfigError(
                 f"SNNConfig.stdp must be an STDPConfig, got {type(self.stdp).__name__}")
-        _plain_numbers(self, ("w_exc", "w_inh", "w_max", "i_stim", "v_peak"),
+        plain_numbers(self, ("w_exc", "w_inh", "w_max", "i_stim", "v_peak"),
                        ("n_exc", "n_inh", "n_synapses", "max_delay_ms", "t_ms", "n_presentations"))
 
     @property

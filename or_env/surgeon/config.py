@@ -10,7 +10,7 @@ from or_env.surgeon.behaviour import Distractors, RequestCues
 from or_env.surgeon.difficulty import DIFFICULTIES
 from or_env.surgeon.observe import Sensors
 from or_env.surgeon.style import StyleConfig
-from ttsnet.checks import is_int
+from ttsnet.checks import is_int, plain_numbers
 from ttsnet.errors import ConfigError
 
 
@@ -55,7 +55,7 @@ class SurgeonConfig:
             value = getattr(self, name)
             if not is_int(value, low=low):
                 raise ConfigError(f"SurgeonConfig.{name} must be an integer >= {low}, got {value!r}")
-            object.__setattr__(self, name, int(value))  # a numpy integer would not go into JSON
+        plain_numbers(self, ints=("n_subjects", "n_trials", "seed", "keep_margin"))
         if self.difficulty not in DIFFICULTIES:
             raise ConfigError(f"SurgeonConfig.difficulty must be one of {sorted(DIFFICULTIES)}, "
                               f"got {self.difficulty!r}")
