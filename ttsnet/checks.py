@@ -1,5 +1,5 @@
-"""What the boundary checks count as an integer or a real-number argument, in one place, and
-where two name lists first differ.
+"""What the boundary checks count as an integer or a real-number argument, or an array of whole
+numbers, in one place, and where two name lists first differ.
 
 Python's ``True`` is an ``int`` and numpy's integers are not, so ``isinstance(v, int)`` both lets a
 bool through as a count and refuses ``np.int64(3)``; every check of an integer argument or field
@@ -11,6 +11,8 @@ from __future__ import annotations
 import math
 import numbers
 from collections.abc import Sequence
+
+import numpy as np
 
 
 def is_int(value: object, low: int | None = None, high: int | None = None) -> bool:
@@ -30,6 +32,13 @@ def is_real(value: object) -> bool:
         return math.isfinite(value)
     except OverflowError:
         return False
+
+
+def whole_numbers(a: np.ndarray) -> bool:
+    """Every value of ``a`` a whole number: an integer dtype, or finite real floats without a
+    fraction (not bools, not complex numbers)."""
+    return bool(np.issubdtype(a.dtype, np.integer) or (
+        np.issubdtype(a.dtype, np.floating) and np.all(np.isfinite(a)) and np.all(a == np.round(a))))
 
 
 def plain_numbers(config: object, floats: Sequence[str] = (), ints: Sequence[str] = ()) -> None:

@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
-from ttsnet.checks import is_int
+from ttsnet.checks import is_int, whole_numbers
 from ttsnet.errors import InputError
 
 AXES = ("neuron", "time")
@@ -95,8 +95,7 @@ def nhnf(batch, t_end, n_bins: int, axis: str = "neuron", norm: str = "total",
     if given.ndim > 1 or (given.ndim == 1 and given.size != n_inputs):
         raise InputError(f"t_end must be one window length (ms) or one per input ({n_inputs}), "
                          f"got shape {given.shape}")
-    if not np.issubdtype(given.dtype, np.number) or np.issubdtype(given.dtype, np.complexfloating) \
-            or not np.all(np.abs(given) < 2**53) or np.any(given != np.round(given)):
+    if not whole_numbers(given) or not np.all(np.abs(given) < 2**53):
         raise InputError(f"t_end must be whole ms, got {given.tolist()!r}")
     t_end = np.broadcast_to(given.astype(np.int64), (n_inputs,)).copy()
     if np.any(t_end < 1):

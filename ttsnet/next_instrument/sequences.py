@@ -12,6 +12,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from ttsnet.checks import whole_numbers
 from ttsnet.errors import InputError
 
 ORDER = 3  # previously requested instruments in one Table 3 observation (section V.D)
@@ -150,13 +151,6 @@ def request_id_list(ids: Sequence[int], n_instruments: int, what: str = "request
     if a.min() < 1 or a.max() > n_instruments:
         raise InputError(f"{what} must lie in 1..{n_instruments}, got {a.min()}..{a.max()}")
     return a.astype(np.int64).tolist()
-
-
-def whole_numbers(a: np.ndarray) -> bool:
-    """Every value of ``a`` a whole number: an integer dtype, or finite real floats without a
-    fraction (not bools, not complex numbers)."""
-    return bool(np.issubdtype(a.dtype, np.integer) or (
-        np.issubdtype(a.dtype, np.floating) and np.all(np.isfinite(a)) and np.all(a == np.round(a))))
 
 
 def integer_ids(X: np.ndarray, name: str) -> np.ndarray:
