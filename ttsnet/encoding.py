@@ -21,6 +21,7 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
+from numba import njit
 from ttsnet.checks import is_int, is_real
 from ttsnet.errors import ConfigError, InputError
 
@@ -92,10 +93,20 @@ def encode(levels: np.ndarray, groups: np.ndarray, t_ms: int) -> np.ndarray:
     if levels.min() < 0 or levels.max() >= n_levels:
         raise InputError(f"levels must lie in [0, {n_levels}), got [{levels.min()}, {levels.max()}]")
     levels = fit_length(levels, frames_that_fit(t_ms, per))
-    frames = np.arange(levels.size)
-    times = (frames[:, None] * per + np.arange(per)[None, :]).ravel()
-    neurons = groups[levels].ravel()
-    return np.stack([times, neurons], axis=1).astype(np.int32)
+    rows = np.empty((levels.size * per, 2), np.int32)
+    stimulus_rows(levels, groups, rows[:, 0], rows[:, 1])
+    return rows
+
+
+@njit(cache=True)
+def stimulus_rows(levels, groups, times, neurons):
+    """Kernel of :func:`encode` (inputs checked): frame t, level q writes ``groups[q, k]`` at ms
+    ``t * P + k`` into ``times``/``neurons`` (``len(levels) * P`` each), in time order."""
+    per = groups.shape[1]
+    for t in range(levels.shape[0]):
+        for k in range(per):
+            times[t * per + k] = t * per + k
+            neurons[t * per + k] = groups[levels[t], k]
 
 
 def prefix_length(n_frames: int, tau: float) -> int:

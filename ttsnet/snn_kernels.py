@@ -279,6 +279,37 @@ def train_presentations(v0, u0, a, b, c, d, post, delays, w, in_ptr, in_syn, in_
     return norms, total
 
 
+@njit(cache=True)
+def frozen_work(n, max_delay, n_synapses, t_ms):
+    """The state arrays one frozen-weight run needs, allocated once and reused input after
+    input: ``v, u, cur, fired_ring, fired_cnt, queue, queue_cnt`` for ``n`` neurons and
+    ``n_synapses`` synapses in all, and record arrays ``rec_t, rec_n`` for ``n * t_ms`` spikes
+    (the worst case)."""
+    r = max_delay + 1
+    return (np.empty(n, np.float32), np.empty(n, np.float32), np.zeros(n, np.float32),
+            np.zeros((r, n), np.int32), np.zeros(r, np.int32), np.empty((r, n_synapses), np.int32),
+            np.zeros(r, np.int32), np.empty(n * t_ms, np.int32), np.empty(n * t_ms, np.int32))
+
+
+@njit(cache=True)
+def frozen_response(v0, u0, a, b, c, d, post, delays, w, in_ptr, in_syn, in_pre, in_delay,
+                    n_exc, max_delay, ev_t, ev_n, ev_lo, ev_hi, t_ms, i_stim, v_peak,
+                    v, u, cur, fired_ring, fired_cnt, queue, queue_cnt, rec_t, rec_n, pos):
+    """One input's frozen-weight run (events ``ev_t/ev_n[ev_lo:ev_hi]``) for ``t_ms`` steps from
+    ``v0``/``u0``, in the work arrays of :func:`frozen_work`; its spikes are written to
+    ``rec_t/rec_n`` from ``pos``. Returns their number."""
+    v[:] = v0
+    u[:] = u0
+    fired_cnt[:] = 0
+    queue_cnt[:] = 0
+    no_hist = np.zeros((1, 1), np.float32)
+    no_vec = np.zeros(1, np.float32)
+    return run_steps(v, u, cur, a, b, c, d, post, delays, w, in_ptr, in_syn, in_pre, in_delay,
+                     fired_ring, fired_cnt, queue, queue_cnt, no_hist, no_vec, no_vec, ev_t, ev_n,
+                     ev_lo, ev_hi, 0, t_ms, i_stim, v_peak, n_exc, max_delay, False, RULE_PAIR,
+                     1, np.zeros(7, np.float32), rec_t, rec_n, pos)
+
+
 @njit(cache=True, parallel=True)
 def simulate_batch(v0, u0, a, b, c, d, post, delays, w, in_ptr, in_syn, in_pre, in_delay,
                    n_exc, max_delay, ev_ptr, ev_t, ev_n, t_ms, i_stim, v_peak, n_chunks):
@@ -295,36 +326,23 @@ def simulate_batch(v0, u0, a, b, c, d, post, delays, w, in_ptr, in_syn, in_pre, 
     """
     n = v0.shape[0]
     n_in = ev_ptr.shape[0] - 1
-    r = max_delay + 1
     counts = np.zeros(n_in, np.int64)
     rec_start = np.zeros(n_in, np.int64)
     rec_t = np.empty(n_in * n * t_ms, np.int32)
     rec_n = np.empty(n_in * n * t_ms, np.int32)
-    no_hist = np.zeros((1, 1), np.float32)
-    no_vec = np.zeros(1, np.float32)
-    no_stdp = np.zeros(7, np.float32)
     n_chunks = max(1, min(n_in, n_chunks))
     for ch in prange(n_chunks):
-        v = np.empty(n, np.float32)
-        u = np.empty(n, np.float32)
-        cur = np.zeros(n, np.float32)
-        fired_ring = np.zeros((r, n), np.int32)
-        fired_cnt = np.zeros(r, np.int32)
-        queue = np.empty((r, w.shape[0]), np.int32)
-        queue_cnt = np.zeros(r, np.int32)
+        v, u, cur, fired_ring, fired_cnt, queue, queue_cnt, _, _ = frozen_work(
+            n, max_delay, w.shape[0], 0)
         k_lo = ch * n_in // n_chunks
         pos = k_lo * n * t_ms
         for k in range(k_lo, (ch + 1) * n_in // n_chunks):
-            v[:] = v0
-            u[:] = u0
-            fired_cnt[:] = 0
-            queue_cnt[:] = 0
             rec_start[k] = pos
-            counts[k] = run_steps(v, u, cur, a, b, c, d, post, delays, w, in_ptr, in_syn,
-                                  in_pre, in_delay, fired_ring, fired_cnt, queue, queue_cnt,
-                                  no_hist, no_vec, no_vec, ev_t, ev_n, ev_ptr[k], ev_ptr[k + 1],
-                                  0, t_ms, i_stim, v_peak, n_exc, max_delay, False, RULE_PAIR,
-                                  1, no_stdp, rec_t, rec_n, pos)
+            counts[k] = frozen_response(v0, u0, a, b, c, d, post, delays, w, in_ptr, in_syn,
+                                        in_pre, in_delay, n_exc, max_delay, ev_t, ev_n,
+                                        ev_ptr[k], ev_ptr[k + 1], t_ms, i_stim, v_peak, v, u,
+                                        cur, fired_ring, fired_cnt, queue, queue_cnt, rec_t,
+                                        rec_n, pos)
             pos += counts[k]
     return counts, rec_start, rec_t, rec_n
 

@@ -24,7 +24,7 @@ from ttsnet.corpus import Corpus, Event
 from ttsnet.model import PAPER_PARAMS, TTSNetClassifier
 from ttsnet.preprocess import CausalPreprocessor, make_preprocessor
 from ttsnet.errors import ConfigError, InputError
-from ttsnet.sklearn_api import give_column
+from ttsnet.window_scorer import WindowScorer
 
 
 @dataclass(frozen=True)
@@ -78,7 +78,7 @@ class StreamingPredictor:
         if self.channels is not None and len(self.channels) != self.n_channels:
             raise InputError(f"channels names {len(self.channels)} channels, the model reads "
                              f"{self.n_channels}")
-        self._give = give_column(model.classes_)  # predict_proba's give column
+        self.scorer = WindowScorer(model)  # p(give) of one window, as predict_proba gives it
         self._buffer = np.zeros((config.window, self.n_channels))
         self.reset()
 
@@ -119,19 +119,31 @@ class StreamingPredictor:
         self.preprocessor.reset()
         self._filled = 0
 
-    def step(self, frame: np.ndarray) -> float:
-        """Consume one raw (M,) frame (NaN = dropout) and return p(give) for the window ending now."""
+    def observe(self, frame: np.ndarray) -> None:
+        """Consume one raw (M,) frame (NaN = dropout): preprocess it and slide the window,
+        without scoring (microseconds; the causal preprocessing must see every frame)."""
         x = self.preprocessor.step(frame)
-        w = self.config.window
-        if self._filled < w:
+        if self._filled < self.config.window:
             self._buffer[self._filled] = x
             self._filled += 1
-            window = self._buffer[: self._filled]
         else:
             self._buffer[:-1] = self._buffer[1:]
             self._buffer[-1] = x
-            window = self._buffer
-        return float(self.model.predict_proba([window])[0, self._give])
+
+    def probability(self) -> float:
+        """p(give) for the window ending at the last observed frame (0 before any frame):
+        ``model.predict_proba([self.window()])``'s give column, computed by :attr:`scorer`."""
+        return self.scorer(self._buffer[: self._filled]) if self._filled else 0.0
+
+    def step(self, frame: np.ndarray) -> float:
+        """``observe(frame)`` then ``probability()``: p(give) for the window ending now."""
+        self.observe(frame)
+        return self.probability()
+
+    def window(self) -> np.ndarray:
+        """A copy of the preprocessed window ending at the last frame (frames x channels; up
+        to ``config.window`` frames, empty before the first frame)."""
+        return self._buffer[: self._filled].copy()
 
     def run(self, signals: np.ndarray) -> np.ndarray:
         """p(give) for every frame of one recording, streamed from its start."""

@@ -1,7 +1,9 @@
 """Streaming TTSNet: per-frame latency, memory over a one-hour stream, and detection metrics.
 
 1. Latency: one frame in, p(give) out, on one core (numba set to one thread) with the default
-   ten networks; p50 / p99 / max over the stream (target p99 <= 5 ms).
+   ten networks; p50 / p99 / max over the stream (target p99 <= 5 ms), beside the model's
+   batch ``predict_proba`` timed on the same windows in the same run (and whether both give
+   the same p).
 2. Memory: the resident set size and Python's traced allocations along an ``--hours`` stream
    (the held-out recordings looped), sampled every simulated 5 minutes.
 3. Detection on held-out subjects (each in turn, ``--folds`` of them): at each threshold, the
@@ -27,6 +29,7 @@ import numpy as np
 from ornurse.experiments.corpora import machine
 from or_env.surgeon import default_corpus
 from ttsnet.loso import run_folds, split_subjects
+from ttsnet.sklearn_api import give_column
 from ttsnet.streaming import StreamingConfig, StreamingPredictor, detection_metrics
 
 THRESHOLDS = (0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
@@ -47,7 +50,8 @@ def _stream_fold(corpus, held_out: str, presentations: int):
     train_s = time.perf_counter() - t0
     keys = sorted(k for k in corpus.recordings if k[0] == held_out)
     numba.set_num_threads(1)
-    probabilities, latencies = {}, []
+    probabilities, latencies, batch, same = {}, [], [], 0
+    give = give_column(predictor.model.classes_)
     for key in keys:
         predictor.reset()
         p = np.empty(corpus.recordings[key].n_frames)
@@ -55,12 +59,17 @@ def _stream_fold(corpus, held_out: str, presentations: int):
             start = time.perf_counter()
             p[t] = predictor.step(frame)
             latencies.append(time.perf_counter() - start)
+            # the peer: the model's batch predict_proba on the same window
+            window = [predictor.window()]
+            start = time.perf_counter()
+            same += predictor.model.predict_proba(window)[0, give] == p[t]
+            batch.append(time.perf_counter() - start)
         probabilities[key] = p
     events = [e for e in corpus.events if e.subject == held_out]
     rows = [{"subject": held_out, "train_s": train_s, **row}
             for row in detection_metrics(probabilities, events, THRESHOLDS, corpus.rate_hz)]
     print(f"fold {held_out}: trained in {train_s:.0f} s", flush=True)
-    return rows, latencies, predictor, keys
+    return rows, (latencies, batch, same), predictor, keys
 
 
 @dataclass(frozen=True)
@@ -84,7 +93,9 @@ def run_streaming(config: StreamingBenchConfig = StreamingBenchConfig()) -> dict
     rate = corpus.rate_hz
     folds_out = run_folds(_stream_fold, corpus, corpus.subjects[:folds], presentations)
     rows = [row for fold_rows, _, _, _ in folds_out for row in fold_rows]
-    lat_all = [x for _, lat, _, _ in folds_out for x in lat]
+    lat_all = [x for _, (lat, _, _), _, _ in folds_out for x in lat]
+    batch_all = [x for _, (_, lat, _), _, _ in folds_out for x in lat]
+    same = sum(n for _, (_, _, n), _, _ in folds_out)
     _, _, predictor, keys = folds_out[-1]
     memory = []
 
@@ -103,7 +114,11 @@ def run_streaming(config: StreamingBenchConfig = StreamingBenchConfig()) -> dict
     stream_wall = time.perf_counter() - start
     tracemalloc.stop()
 
-    lat = np.array(lat_all) * 1e3
+    def percentiles(seconds):
+        ms = np.array(seconds) * 1e3
+        return {"p50": float(np.percentile(ms, 50)), "p99": float(np.percentile(ms, 99)),
+                "max": float(ms.max()), "frames": int(ms.size), "threads": 1}
+
     summary = {}
     for h in THRESHOLDS:
         sel = [r for r in rows if r["threshold"] == h]
@@ -114,8 +129,8 @@ def run_streaming(config: StreamingBenchConfig = StreamingBenchConfig()) -> dict
             "false_alarms_per_min": float(np.mean([r["false_alarms_per_min"] for r in sel])),
             "keep_time_above": float(np.mean([r["keep_time_above"] for r in sel])),
         }
-    return {"latency_ms": {"p50": float(np.percentile(lat, 50)), "p99": float(np.percentile(lat, 99)),
-                           "max": float(lat.max()), "frames": int(lat.size), "threads": 1},
+    return {"latency_ms": percentiles(lat_all), "batch_latency_ms": percentiles(batch_all),
+            "identical_to_batch": same / len(lat_all),
             "memory": memory, "stream_hours": hours, "stream_frames": n_frames,
             "stream_wall_s": stream_wall, "detection": summary, "per_fold": rows,
             "presentations": presentations, "folds": folds, "machine": machine()}
@@ -137,6 +152,8 @@ def write_streaming(results: dict, directory: Path) -> list[Path]:
              f"Latency per frame on one core: p50 {lat['p50']:.2f} ms, "
              f"p99 {lat['p99']:.2f} ms, max {lat['max']:.1f} ms "
              f"over {lat['frames']} frames (target p99 <= 5 ms).", "",
+             *_batch_lines(result), ""]
+    lines += [
              f"Memory over a {result['stream_hours']:g} h stream ({result['stream_frames']} frames, "
              f"{result['stream_wall_s']:.0f} s wall): "
              f"RSS {memory[0]['rss_mib']:.1f} -> {memory[-1]['rss_mib']:.1f} MiB, traced Python allocations "
@@ -156,3 +173,16 @@ def write_streaming(results: dict, directory: Path) -> list[Path]:
                   + ", ".join(f"{k}: {v:.3f}" for k, v in offline.items())]
     md_path.write_text("\n".join(lines) + "\n")
     return [json_path, md_path]
+
+
+def _batch_lines(result: dict) -> list[str]:
+    """The side-by-side line: the window scorer against the model's batch path on the same
+    windows, in the same run (absent from results written before it was measured)."""
+    if "batch_latency_ms" not in result:
+        return []
+    lat, batch = result["latency_ms"], result["batch_latency_ms"]
+    return [f"The same windows through the model's batch `predict_proba`, in the same run: p50 "
+            f"{batch['p50']:.2f} ms, p99 {batch['p99']:.2f} ms, max {batch['max']:.1f} ms; the "
+            f"streaming predictor's window scorer is {batch['p50'] / lat['p50']:.1f}x faster at "
+            f"p50 and {batch['p99'] / lat['p99']:.1f}x at p99, and gives the same p(give) on "
+            f"{result['identical_to_batch']:.1%} of the frames."]

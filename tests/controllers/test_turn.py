@@ -1,5 +1,4 @@
-"""LazyTurn: observing every frame and classifying on demand is the streaming predictor's step
-(with its random-forest head compiled)."""
+"""LazyTurn: observing every frame and classifying on demand is the streaming predictor's step."""
 
 import numpy as np
 import pytest
@@ -31,21 +30,6 @@ def test_observe_then_probability_is_step_and_skipped_frames_still_shape_the_str
         lazy.observe(f)
         if i % 7 == 0 or i >= 60:  # classify only some frames
             got.append((i, lazy.probability()))
-    for i, p in got:
-        assert p == pytest.approx(expected[i], abs=1e-12)
+    assert [p for _, p in got] == [expected[i] for i, _ in got]
     lazy.reset()
-    assert [lazy.step(f) for f in frames[:5]] == pytest.approx(expected[:5], abs=1e-12)
-
-
-def test_the_compiled_forest_gives_the_forests_own_probabilities():
-    from sklearn.ensemble import RandomForestClassifier
-
-    from controllers.turn import CompiledForest
-
-    rng = np.random.default_rng(0)
-    X = rng.normal(size=(300, 7))
-    y = (X[:, 0] + 0.5 * X[:, 3] + rng.normal(scale=0.5, size=300) > 0).astype(int)
-    forest = RandomForestClassifier(n_estimators=25, max_depth=6, random_state=0).fit(X, y)
-    Z = rng.normal(size=(50, 7))
-    np.testing.assert_allclose(CompiledForest(forest).predict_proba(Z), forest.predict_proba(Z), atol=1e-12)
-    assert CompiledForest(forest).classes_.tolist() == [0, 1]
+    assert [lazy.step(f) for f in frames[:5]] == expected[:5].tolist()

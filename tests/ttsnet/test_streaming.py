@@ -38,6 +38,19 @@ def test_every_frame_gets_a_probability_and_a_rerun_repeats_it(predictor, corpus
     assert np.array_equal(p, predictor.run(signals))
 
 
+def test_each_frame_scores_the_window_ending_there_as_the_model_does(predictor, corpus):
+    signals = corpus.recordings[(corpus.subjects[0], 1)].signals[:60]
+    stream = predictor.run(signals)
+    z = predictor.preprocessor
+    z.reset()
+    frames = np.array([z.step(frame) for frame in signals])
+    window = predictor.config.window
+    give = predictor.model.classes_.tolist().index(1)
+    expected = [predictor.model.predict_proba([frames[max(0, t + 1 - window):t + 1]])[0, give]
+                for t in range(len(signals))]
+    assert stream.tolist() == expected
+
+
 def test_nan_frames_and_a_stopped_sensor_give_finite_probabilities(predictor, corpus):
     signals = corpus.recordings[(corpus.subjects[0], 1)].signals[:80].copy()
     signals[10:15, :5] = np.nan  # dropouts

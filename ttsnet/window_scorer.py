@@ -1,0 +1,130 @@
+"""One window at a time: a fitted TTSNet's p(give) for a robot's control loop.
+
+``TTSNetClassifier.predict_proba`` is built for batches: it validates its input, runs each of
+the m networks in its own numba call and goes through scikit-learn's checks in the scaler and
+the head. On one window every frame (the streaming predictor) that per-call machinery costs more
+than the networks themselves. :class:`WindowScorer` reads the fitted arrays once and scores a
+window with one numba call for all networks (stimulus, frozen-weight run, NHNF: the kernels the
+batch path runs, on the same arrays) and the head compiled by
+:func:`ttsnet.compiled_heads.compile_head`, so that its answer is
+``predict_proba([window])[0, give]`` (to the last bit for the paper's RBF SVM with Platt
+scaling). A head that cannot be compiled keeps scikit-learn's ``predict_proba``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+from sklearn.utils.validation import check_is_fitted
+
+from ttsnet import filters
+from ttsnet import snn_kernels as K
+from ttsnet.compiled_heads import compile_head
+from ttsnet.encoding import fit_length, stimulus_rows
+from ttsnet.errors import ConfigError, InputError
+from ttsnet.model import TTSNetClassifier
+from ttsnet.nhnf import nhnf_csr
+from ttsnet.quantize import quantize
+
+
+@njit(cache=True)
+def window_descriptor(levels, groups, v0, u0, a, b, c, d, post, delays, w, in_ptr, in_syn,
+                      in_pre, in_delay, n_exc, max_delay, t_ms, i_stim, v_peak, use_network,
+                      t_end, n_bins, by_time, by_window):
+    """The NHNF descriptor (m * n_bins,) of one window's levels ``(L, m)``: network ``j``
+    (row ``j`` of the stacked arrays, ``groups (m, V, P)``) is stimulated with column ``j`` and
+    run with frozen weights for ``t_ms`` steps; without a network (``use_network`` False) the
+    stimulus itself is binned. ``t_end``: the descriptor window in ms."""
+    n_frames, n_nets = levels.shape
+    n = v0.shape[1]
+    n_stim = n_frames * groups.shape[2]
+    stim_t = np.empty(n_stim, np.int32)
+    stim_n = np.empty(n_stim, np.int32)
+    v, u, cur, fired_ring, fired_cnt, queue, queue_cnt, rec_t, rec_n = K.frozen_work(
+        n, max_delay, post.shape[1], t_ms)
+    offsets = np.zeros(2, np.int64)
+    ends = np.full(1, t_end, np.int64)
+    out = np.empty(n_nets * n_bins)
+    for j in range(n_nets):
+        stimulus_rows(levels[:, j], groups[j], stim_t, stim_n)
+        if use_network:
+            offsets[1] = K.frozen_response(v0[j], u0[j], a[j], b[j], c[j], d[j], post[j],
+                                           delays[j], w[j], in_ptr[j], in_syn[j], in_pre[j],
+                                           in_delay[j], n_exc, max_delay, stim_t, stim_n, 0,
+                                           n_stim, t_ms, i_stim, v_peak, v, u, cur, fired_ring,
+                                           fired_cnt, queue, queue_cnt, rec_t, rec_n, 0)
+            row = nhnf_csr(offsets, rec_t, rec_n, ends, n_bins, n, by_time, by_window, 1)
+        else:
+            offsets[1] = n_stim
+            row = nhnf_csr(offsets, stim_t, stim_n, ends, n_bins, n, by_time, by_window, 1)
+        out[j * n_bins:(j + 1) * n_bins] = row[0]
+    return out
+
+
+class WindowScorer:
+    """p(give) of one (frames x channels) window, equal to
+    ``model.predict_proba([window])[0, give]`` of the fitted ``model`` (``head="paper"``)."""
+
+    def __init__(self, model: TTSNetClassifier):
+        check_is_fitted(model, "classifier_")
+        if model.head != "paper":
+            raise ConfigError(f"a WindowScorer needs a model with probabilities (head='paper'), "
+                              f"got head={model.head!r}")
+        self.n_channels = int(model.n_features_in_)
+        self._model = model
+        self._specs = list(model.feature_specs_)
+        self._causal = model.filter_mode == "causal"
+        self._lead_in = int(model.lead_in)
+        self._low, self._high = model.quantizer_.low_, model.quantizer_.high_
+        self._n_levels = int(model.quantizer_.n_levels)
+        self._per = int(model.neurons_per_level)
+        self._max_frames = model._max_frames
+        self._groups = np.ascontiguousarray(np.stack(model.groups_), np.int32)
+        self._mean, self._scale = model.scaler_.mean_, model.scaler_.scale_
+        self._head = compile_head(model.classifier_)
+        config = model._snn_config()
+        if model.use_network:
+            nets = model.networks_
+            tables = [net._kernel_network() for net in nets]
+            stacked = [np.stack([t[k] for t in tables]) for k in range(len(tables[0]))]
+            abcd = [np.stack([net._abcd[k] for net in nets]) for k in range(4)]
+            states = [net.initial_state() for net in nets]
+            v0, u0 = np.stack([s[0] for s in states]), np.stack([s[1] for s in states])
+        else:  # the kernel bins the stimulus; the network arrays are placeholders
+            stacked = [np.zeros((1, 1), np.int32)] * 2 + [np.zeros((1, 1), np.float32)] + \
+                      [np.zeros((1, 1), np.int32)] * 4
+            abcd = [np.zeros((1, 1), np.float32)] * 4
+            v0 = u0 = np.zeros((1, config.n_neurons), np.float32)
+        self._network = (v0, u0, *abcd, *stacked, config.n_exc, config.max_delay_ms, config.t_ms,
+                         np.float32(config.i_stim), np.float32(config.v_peak),
+                         bool(model.use_network))
+        self._nhnf = (int(model.n_bins), model.nhnf_axis == "time", model.nhnf_norm == "window")
+        self._t_ms = int(config.t_ms)
+        self._continue = model.partial_mode == "continue"
+
+    def descriptor(self, window: np.ndarray) -> np.ndarray:
+        """The NHNF descriptor (m * n_bins,) the head reads for ``window`` (frames x channels,
+        finite, more than ``lead_in`` frames)."""
+        window = np.asarray(window, dtype=np.float64)
+        if window.ndim != 2 or window.shape[1] != self.n_channels \
+                or window.shape[0] <= self._lead_in:
+            raise InputError(f"window must be (frames x {self.n_channels}) with more than "
+                             f"{self._lead_in} frames, got shape {window.shape}")
+        if not np.isfinite(window).all():
+            raise InputError("window contains NaN or infinite values; preprocess (fill "
+                             "dropouts) first")
+        features = filters.extract(window, self._specs, self._causal)[self._lead_in:]
+        levels = fit_length(quantize(features, self._low, self._high, self._n_levels),
+                            self._max_frames)
+        # a prefix-mode model reads the NHNF over the frames it saw, a continue-mode one over
+        # the whole simulated window (as TTSNetClassifier._responses does at tau = 1)
+        t_end = self._t_ms if self._continue else levels.shape[0] * self._per
+        return window_descriptor(levels, self._groups, *self._network, t_end,
+                                 *self._nhnf)
+
+    def __call__(self, window: np.ndarray) -> float:
+        """p(give) for ``window`` (frames x channels)."""
+        z = (self.descriptor(window) - self._mean) / self._scale
+        if self._head is None:
+            return float(self._model.classifier_.predict_proba(z[None, :])[0, 1])
+        return self._head(z)
