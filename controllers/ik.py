@@ -20,7 +20,7 @@ import mink
 import mujoco
 import numpy as np
 import qpsolvers
-from ttsnet.checks import is_int, is_real
+from ttsnet.checks import finite_array, is_int, is_real
 from ttsnet.errors import ConfigError, InputError
 
 
@@ -173,8 +173,8 @@ class ArmIK:
         return q, float(np.linalg.norm(err[:3])), float(np.linalg.norm(err[3:]))
 
     def _check_q(self, q, what: str) -> np.ndarray:
-        arr = np.asarray(q, dtype=float)
-        if arr.shape != (self.n_joints,) or not np.all(np.isfinite(arr)):
+        arr = finite_array(q, (self.n_joints,))
+        if arr is None:
             raise InputError(f"ArmIK: {what} must be {self.n_joints} finite joint angles (rad), "
                              f"got {q!r}")
         return arr

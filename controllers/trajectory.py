@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from ruckig import InputParameter, Result, Ruckig, RuckigError, Synchronization, Trajectory
-from ttsnet.checks import is_real
+from ttsnet.checks import finite_array, is_real
 from ttsnet.errors import ConfigError, InputError
 
 _TWO_PI = 2.0 * np.pi
@@ -255,21 +255,15 @@ class JointTrajectory:
         return state
 
     def _check_vector(self, x, what: str) -> np.ndarray:
-        try:
-            arr = np.asarray(x, dtype=float)
-        except (TypeError, ValueError):
-            arr = None
-        if arr is None or arr.shape != self._low.shape or not np.all(np.isfinite(arr)):
+        arr = finite_array(x, self._low.shape)
+        if arr is None:
             raise InputError(f"JointTrajectory: {what} must be {self._low.size} finite numbers "
                              f"(one per joint), got {x!r}")
         return arr
 
     def _check_q(self, q, what: str) -> np.ndarray:
-        try:
-            arr = np.asarray(q, dtype=float)
-        except (TypeError, ValueError):
-            arr = np.full(1, np.nan)
-        if arr.shape != self._low.shape or not np.all(np.isfinite(arr)):
+        arr = finite_array(q, self._low.shape)
+        if arr is None:
             raise InputError(f"JointTrajectory: {what} must be {self._low.size} finite angles "
                              f"(rad), got {q!r}")
         if np.any(arr < self._low) or np.any(arr > self._high):

@@ -19,6 +19,7 @@ import mujoco
 import numpy as np
 
 from controllers.handover import ArmBinding, Item, on_spots
+from ttsnet.checks import finite_array
 from ttsnet.errors import ConfigError, InputError
 
 ROOM_XML = "operating_room.xml"
@@ -34,11 +35,8 @@ _FORBIDDEN_PREFIXES = ("surgeon_", "patient_", "table_", "anaesthesia", "pedesta
 
 def room_point(where: str, value) -> np.ndarray:
     """``value`` as a point of the room (x, y, z in m), else a ConfigError naming ``where``."""
-    try:
-        point = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        point = None
-    if point is None or point.shape != (3,) or not np.all(np.isfinite(point)):
+    point = finite_array(value, (3,))
+    if point is None:
         raise ConfigError(f"{where} must be 3 finite coordinates (x, y, z in m), got {value!r}")
     return point
 

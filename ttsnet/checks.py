@@ -1,5 +1,5 @@
-"""What the boundary checks count as an integer or a real-number argument, or an array of whole
-numbers, in one place, and where two name lists first differ.
+"""What the boundary checks count as an integer or a real-number argument, an array of finite
+numbers or of whole numbers, in one place, and where two name lists first differ.
 
 Python's ``True`` is an ``int`` and numpy's integers are not, so ``isinstance(v, int)`` both lets a
 bool through as a count and refuses ``np.int64(3)``; every check of an integer argument or field
@@ -32,6 +32,20 @@ def is_real(value: object) -> bool:
         return math.isfinite(value)
     except OverflowError:
         return False
+
+
+def finite_array(value: object, shape: tuple[int, ...]) -> np.ndarray | None:
+    """``value`` as a float64 array of ``shape`` with finite entries, else None (not numbers,
+    ragged lists, complex or bool values, another shape, NaN or infinity): the caller raises the
+    error that names the argument."""
+    try:
+        raw = np.asarray(value)
+        if raw.dtype.kind not in "iuf":
+            return None
+        arr = raw.astype(np.float64, copy=False)
+    except (TypeError, ValueError):
+        return None
+    return arr if arr.shape == tuple(shape) and np.all(np.isfinite(arr)) else None
 
 
 def whole_numbers(a: np.ndarray) -> bool:

@@ -22,7 +22,7 @@ from ttsnet import snn_kernels as K
 from ttsnet.compiled_heads import compile_head
 from ttsnet.encoding import fit_length, stimulus_rows
 from ttsnet.errors import ConfigError, InputError
-from ttsnet.model import TTSNetClassifier
+from ttsnet.model import TTSNetClassifier, check_events
 from ttsnet.nhnf import nhnf_csr
 from ttsnet.quantize import quantize
 
@@ -61,9 +61,26 @@ def window_descriptor(levels, groups, v0, u0, a, b, c, d, post, delays, w, in_pt
     return out
 
 
+def _stacked_networks(model: TTSNetClassifier, n_neurons: int) -> tuple:
+    """The model's networks as the stacked arrays :func:`window_descriptor` reads (row j:
+    network j): ``v0, u0, a, b, c, d, post, delays, weights, in_ptr, in_syn, in_pre,
+    in_delay``; one-row placeholders when the model has no network (the stimulus is binned)."""
+    if not model.use_network:
+        ints, reals = np.zeros((1, 1), np.int32), np.zeros((1, 1), np.float32)
+        state = np.zeros((1, n_neurons), np.float32)
+        return (state, state, reals, reals, reals, reals, ints, ints, reals, ints, ints, ints, ints)
+    nets = model.networks_
+    states = [net.initial_state() for net in nets]
+    rows = [(*states[j], *net._abcd, *net._kernel_network()) for j, net in enumerate(nets)]
+    return tuple(np.stack([row[k] for row in rows]) for k in range(len(rows[0])))
+
+
 class WindowScorer:
     """p(give) of one (frames x channels) window, equal to
-    ``model.predict_proba([window])[0, give]`` of the fitted ``model`` (``head="paper"``)."""
+    ``model.predict_proba([window])[0, give]`` of the fitted ``model`` (``head="paper"``).
+
+    The model's fitted arrays are read once, here: refitting the model later does not change
+    the scorer (make a new one)."""
 
     def __init__(self, model: TTSNetClassifier):
         check_is_fitted(model, "classifier_")
@@ -83,36 +100,23 @@ class WindowScorer:
         self._mean, self._scale = model.scaler_.mean_, model.scaler_.scale_
         self._head = compile_head(model.classifier_)
         config = model._snn_config()
-        if model.use_network:
-            nets = model.networks_
-            tables = [net._kernel_network() for net in nets]
-            stacked = [np.stack([t[k] for t in tables]) for k in range(len(tables[0]))]
-            abcd = [np.stack([net._abcd[k] for net in nets]) for k in range(4)]
-            states = [net.initial_state() for net in nets]
-            v0, u0 = np.stack([s[0] for s in states]), np.stack([s[1] for s in states])
-        else:  # the kernel bins the stimulus; the network arrays are placeholders
-            stacked = [np.zeros((1, 1), np.int32)] * 2 + [np.zeros((1, 1), np.float32)] + \
-                      [np.zeros((1, 1), np.int32)] * 4
-            abcd = [np.zeros((1, 1), np.float32)] * 4
-            v0 = u0 = np.zeros((1, config.n_neurons), np.float32)
-        self._network = (v0, u0, *abcd, *stacked, config.n_exc, config.max_delay_ms, config.t_ms,
-                         np.float32(config.i_stim), np.float32(config.v_peak),
-                         bool(model.use_network))
+        self._network = (*_stacked_networks(model, config.n_neurons), config.n_exc,
+                         config.max_delay_ms, config.t_ms, np.float32(config.i_stim),
+                         np.float32(config.v_peak), bool(model.use_network))
         self._nhnf = (int(model.n_bins), model.nhnf_axis == "time", model.nhnf_norm == "window")
         self._t_ms = int(config.t_ms)
         self._continue = model.partial_mode == "continue"
+        # compile (or load from numba's cache) the kernels now: a robot's first frame must not
+        # wait seconds for the compiler
+        self(np.zeros((self._lead_in + 1, self.n_channels)))
 
     def descriptor(self, window: np.ndarray) -> np.ndarray:
         """The NHNF descriptor (m * n_bins,) the head reads for ``window`` (frames x channels,
         finite, more than ``lead_in`` frames)."""
-        window = np.asarray(window, dtype=np.float64)
-        if window.ndim != 2 or window.shape[1] != self.n_channels \
-                or window.shape[0] <= self._lead_in:
-            raise InputError(f"window must be (frames x {self.n_channels}) with more than "
-                             f"{self._lead_in} frames, got shape {window.shape}")
-        if not np.isfinite(window).all():
-            raise InputError("window contains NaN or infinite values; preprocess (fill "
-                             "dropouts) first")
+        try:
+            window = check_events([window], self.n_channels, self._lead_in)[0]
+        except InputError as error:  # the batch check names "event 0": here it is the window
+            raise InputError(f"window: {str(error).removeprefix('event 0: ')}") from None
         features = filters.extract(window, self._specs, self._causal)[self._lead_in:]
         levels = fit_length(quantize(features, self._low, self._high, self._n_levels),
                             self._max_frames)

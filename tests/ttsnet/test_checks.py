@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from hypothesis import given, strategies as st
 
-from ttsnet.checks import first_difference, is_int, is_real
+from ttsnet.checks import finite_array, first_difference, is_int, is_real
 from ttsnet.errors import ConfigError, InputError
 from ttsnet.filters import select_features
 from ttsnet.nhnf import nhnf
@@ -44,6 +44,21 @@ def test_is_real_accepts_finite_floats_numpy_floats_and_integers(value, whole):
                                    None, 1j, np.array(0.5), 10 ** 400])
 def test_is_real_refuses_non_finite_bools_text_complex_arrays_and_ints_no_float_holds(value):
     assert not is_real(value)
+
+
+@given(st.lists(st.floats(allow_nan=False, allow_infinity=False), min_size=1, max_size=5),
+       st.sampled_from([list, np.array, tuple]))
+def test_finite_array_returns_finite_numbers_of_the_shape_as_float64(values, kind):
+    arr = finite_array(kind(values), (len(values),))
+    assert arr.dtype == np.float64 and arr.tolist() == [float(v) for v in values]
+    assert finite_array(kind(values), (len(values) + 1,)) is None
+
+
+@pytest.mark.parametrize("value", [[1.0, np.nan, 2.0], [np.inf, 0.0, 0.0], ["a", "b", "c"],
+                                   [1, [2], 3], [True, False, True], [1 + 2j, 0, 0], None,
+                                   [1.0, None, 2.0], "xyz"])
+def test_finite_array_refuses_non_finite_text_ragged_bool_complex_and_missing_values(value):
+    assert finite_array(value, (3,)) is None
 
 
 def test_a_bool_is_no_count_where_the_checks_once_let_it_through():

@@ -114,7 +114,7 @@ def test_a_robot_that_keeps_the_ngram_alone_equals_the_ngram():
 def test_one_instrument_or_bad_settings_of_the_feature_model():
     model = FeatureModel(3).fit([[2, 2, 2]])
     assert model.proba([2]) == pytest.approx([0, 1, 0])
-    with pytest.raises(ValueError, match="C must be > 0"):
+    with pytest.raises(ValueError, match="C must be a finite number > 0"):
         FeatureModel(3, C=0.0)
     with pytest.raises(ValueError, match="ids must lie in 1..3"):
         FeatureModel(3).fit([[1, 4]])
@@ -201,3 +201,23 @@ def test_the_trial_position_reaches_the_feature_regression_and_is_validated(mixe
                            mixed_robot.probability_vector(history))
     with pytest.raises(ValueError, match="position must be an integer >= len"):
         mixed_robot.probability_vector(history, position=1)
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda: FeatureModel(0), "integer n_instruments >= 1"),
+    (lambda: FeatureModel("3"), "integer n_instruments >= 1"),
+    (lambda: FeatureModel(True), "integer n_instruments >= 1"),
+    (lambda: FeatureModel(3, C=np.nan), "C must be a finite number > 0"),
+    (lambda: FeatureModel(3, C="1"), "C must be a finite number > 0"),
+    (lambda: NgramModel(3, -1), "integers n_instruments >= 1 and max_context >= 0"),
+    (lambda: NgramModel(3, 1.5), "integers n_instruments >= 1 and max_context >= 0"),
+    (lambda: NgramModel("3", 2), "integers n_instruments >= 1 and max_context >= 0"),
+])
+def test_the_models_refuse_counts_and_costs_that_are_not_numbers_of_their_range(make, message):
+    with pytest.raises(InputError, match=message):
+        make()
+
+
+def test_the_models_take_numpy_counts():
+    assert FeatureModel(np.int64(3), C=np.float32(2)).n_instruments == 3
+    assert NgramModel(np.int32(3), np.int64(2)).max_context == 2

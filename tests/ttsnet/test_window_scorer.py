@@ -72,10 +72,12 @@ def test_only_a_fitted_model_with_probabilities_can_be_scored():
 
 
 @pytest.mark.parametrize("window, message", [
-    (np.zeros((10, 4)), r"window must be \(frames x 3\)"),
-    (np.zeros(10), r"window must be \(frames x 3\)"),
-    (np.zeros((0, 3)), r"more than 0 frames"),
-    (np.full((10, 3), np.nan), "NaN or infinite"),
+    (np.zeros((10, 4)), "window: has 4 channels, expected 3"),
+    (np.zeros(10), r"window: expected a non-empty \(frames x channels\) array"),
+    (np.zeros((0, 3)), r"got shape \(0, 3\)"),
+    (np.full((10, 3), np.nan), "window: contains NaN or infinite values"),
+    (np.full((10, 3), 1 + 1j), "window: complex values are not supported"),
+    ([["a", "b", "c"]], "window: expected a .* array of numbers"),
 ])
 def test_a_bad_window_is_a_clear_error(window, message):
     X, y = toy_events(12)

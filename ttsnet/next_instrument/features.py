@@ -95,10 +95,11 @@ class FeatureModel:
     """
 
     def __init__(self, n_instruments: int, C: float = 1.0):
-        if n_instruments < 1:
-            raise InputError(f"FeatureModel needs n_instruments >= 1, got {n_instruments}")
-        if not np.isfinite(C) or C <= 0:
-            raise InputError(f"FeatureModel C must be > 0, got {C!r}")
+        if not is_int(n_instruments, low=1):
+            raise InputError(f"FeatureModel needs an integer n_instruments >= 1, got "
+                             f"{n_instruments!r}")
+        if not is_real(C) or C <= 0:
+            raise InputError(f"FeatureModel C must be a finite number > 0, got {C!r}")
         self.n_instruments, self.C = int(n_instruments), float(C)
         self.coef_: np.ndarray | None = None
         self.intercept_: np.ndarray | None = None

@@ -76,9 +76,9 @@ class NgramModel:
     """
 
     def __init__(self, n_instruments: int, max_context: int):
-        if n_instruments < 1 or max_context < 0:
-            raise InputError(f"NgramModel needs n_instruments >= 1 and max_context >= 0, got "
-                             f"{n_instruments}, {max_context}")
+        if not is_int(n_instruments, low=1) or not is_int(max_context, low=0):
+            raise InputError(f"NgramModel needs integers n_instruments >= 1 and max_context >= 0, "
+                             f"got {n_instruments!r}, {max_context!r}")
         self.n_instruments = int(n_instruments)
         self.max_context = int(max_context)
         K = self.max_context
