@@ -24,7 +24,6 @@ class LazyTurn:
         self.predictor = predictor
         self.n_channels = predictor.n_channels
         self.channels = getattr(predictor, "channels", None)  # names, when the predictor knows them
-        self.window = int(predictor.config.window)
         self.reset()
 
     def reset(self) -> None:

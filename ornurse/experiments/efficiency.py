@@ -478,9 +478,10 @@ def write_efficiency(results: dict, directory: str | Path, command: str) -> str:
     cfg = results["config"]
     subjects = sorted({e["subject"] for e in results["episodes"]})
     model_s = sum(f.get("models", 0.0) for f in results.get("fold_s", {}).values())
+    cache = cfg.get("cache_dir")
+    where = f"they are cached under {cache}" if cache else "not cached: --no-cache"
     text = (f"Produced by `{command}` in {results['runtime_s']:.0f} s ({model_s:.0f} s of it in "
-            f"training or loading the fold models, summed over folds; they are cached under "
-            f"{cfg.get('cache_dir')}): {len(subjects)} held-out "
+            f"training or loading the fold models, summed over folds; {where}): {len(subjects)} held-out "
             f"subjects, trial {cfg['trial']}"
             + (f", first {cfg['max_requests']} requests" if cfg["max_requests"] else ", whole procedures")
             + f", streaming TTSNet {cfg['n_features']} networks x {cfg['n_presentations']} presentations "
