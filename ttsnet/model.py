@@ -552,6 +552,11 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
                              f"expected {_FORMAT_VERSION}")
         params = dict(field(meta, "params", meta_path, lambda v: isinstance(v, dict),
                             "an object of TTSNetClassifier parameters"))
+        # save writes every parameter: a missing one must not silently become today's default
+        missing = sorted(set(cls._get_param_names()) - set(params))
+        if missing:
+            raise InputError(f"{meta_path}: params: missing {missing} (save writes every "
+                             f"TTSNetClassifier parameter)")
         for name in ("kernels", "objective_taus", "train_taus", "selection_taus", "tau_heads",
                      "feature_counts", "bin_counts", "time_bin_counts"):
             if isinstance(params.get(name), list):  # anything else: the parameter check says so

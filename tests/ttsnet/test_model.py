@@ -300,6 +300,8 @@ def set_first(name, value):
 @pytest.mark.parametrize("change, message", [
     pytest.param(lambda m: m["params"].update(foo=1),
                  r"model.json: params: .*unexpected keyword argument 'foo'", id="unknown param"),
+    pytest.param(lambda m: m["params"].pop("nhnf_norm"),
+                 r"model.json: params: missing \['nhnf_norm'\]", id="missing param"),
     pytest.param(lambda m: m["params"].update(kernels="RS"),
                  r"model.json: params: The 'kernels' parameter", id="kernels str"),
     pytest.param(lambda m: m["params"].update(train_taus=[0.5, "x"]),
