@@ -10,6 +10,11 @@ evaluate_next_instrument`, one job) and records each method's CPU seconds over t
 top-1 accuracy and log loss. The growth exponent of a method is the least-squares slope of
 log(CPU seconds) against log(requests): 1 is linear. Only the cost is the point here; the grammar
 is not the surgeon's, and its scores say only that the models still learn at every length.
+
+With ``robot`` among the methods it also times the robot as the policy asks it during a trial
+(:func:`online_latency`): fitted on the corpus of the longest trials, asked before each request of
+one more trial of ``online`` requests from the same grammar, the predictor (its trial state goes
+on from request to request) against the same model counting the whole history again each time.
 Writes ``objects_scaling.{json,md}``.
 """
 
@@ -40,6 +45,9 @@ class ObjectsScalingConfig:
     methods: tuple[str, ...] = field(default=("counts", "robot"), metadata={
         "help": "next-instrument methods to time (ttsnet.next_instrument.evaluate.METHODS)"})
     seed: int = field(default=0, metadata={"help": "random seed of the grammar and the sequences"})
+    online: int = field(default=3200, metadata={
+        "help": "requests of the trial the fitted robot is asked about one request at a time "
+                "(0: not timed)", "min": 0})
 
 
 CONFIG = ObjectsScalingConfig
@@ -71,14 +79,54 @@ def markov_sequences(config: ObjectsScalingConfig, length: int) -> tuple[dict, l
     return sequences, names
 
 
+def online_latency(config: ObjectsScalingConfig, corpus) -> dict:
+    """Milliseconds per request of the robot fitted on ``corpus``, asked before each request of
+    one trial of ``config.online`` requests (the first trial :func:`markov_sequences` draws at
+    that length) with the history so far: the :class:`NextInstrumentPredictor` and the same
+    model recounting the history (``RobotModel.proba`` of the ids), alternately, in one run.
+    Medians over the first, middle and last 100 requests, and whether both gave the same
+    probabilities."""
+    import time
+    from dataclasses import replace
+
+    from ttsnet.next_instrument import NextInstrumentPredictor
+    from ttsnet.next_instrument.sequences import history_ids
+
+    predictor = NextInstrumentPredictor.from_corpus(corpus)
+    sequences, names = markov_sequences(replace(config, subjects=2, trials=1), config.online)
+    trial = next(iter(sequences.values()))
+    seconds = np.zeros((2, len(trial)))
+    same, history = True, []
+    for n, name in enumerate(trial):
+        start = time.perf_counter()
+        carried = predictor.probability_vector(history)
+        seconds[0, n] = time.perf_counter() - start
+        start = time.perf_counter()
+        recounted = predictor.model.proba(history_ids(history, names))
+        seconds[1, n] = time.perf_counter() - start
+        same = same and bool(np.array_equal(carried, recounted))
+        history.append(name)
+    L, block = len(trial), min(100, len(trial))
+    blocks = {"first": slice(0, block), "middle": slice((L - block) // 2, (L + block) // 2),
+              "last": slice(L - block, L)}
+    return {"requests": L, "same_probabilities": same, "chosen": predictor.model.chosen(),
+            **{path: {where: round(float(np.median(seconds[i, b])) * 1e3, 4)
+                      for where, b in blocks.items()}
+               for i, path in enumerate(("carried_ms", "recounted_ms"))}}
+
+
 def run_objects_scaling(config: ObjectsScalingConfig = ObjectsScalingConfig()) -> dict:
     from ttsnet.corpus import requests_corpus
+    from ttsnet.errors import ConfigError
     from ttsnet.next_instrument.evaluate import evaluate_next_instrument
 
-    rows = []
+    if config.online < 0:
+        raise ConfigError(f"objects_scaling online must be >= 0 requests, got {config.online}")
+    rows, corpus = [], None
     for length in config.lengths:
         sequences, names = markov_sequences(config, int(length))
-        results = evaluate_next_instrument(requests_corpus(sequences, names),
+        corpus = requests_corpus(sequences, names)
+        results = evaluate_next_instrument(corpus,
                                            methods=config.methods, seed=config.seed,
                                            oversample=False)
         rows.append({"length": int(length), "requests": results["corpus"]["requests"],
@@ -89,8 +137,10 @@ def run_objects_scaling(config: ObjectsScalingConfig = ObjectsScalingConfig()) -
     requests = [r["requests"] for r in rows]
     exponents = {m: growth_exponent(requests, [r["methods"][m]["cpu_s"] for r in rows])
                  for m in config.methods}
-    return {"config": config_record(config),
-            "rows": rows, "growth_exponent": exponents, "machine": machine()}
+    online = (online_latency(config, corpus) if config.online and "robot" in config.methods
+              else None)
+    return {"config": config_record(config), "rows": rows, "growth_exponent": exponents,
+            "online": online, "machine": machine()}
 
 
 def markdown(results: dict) -> str:
@@ -114,6 +164,23 @@ def markdown(results: dict) -> str:
     lines += ["", "Growth exponent of CPU time in requests (1 = linear): " + ", ".join(
         f"{n} " + ("n/a (one length, or too fast to time)" if g[n] is None else f"{g[n]:.2f}")
         for n in methods) + "."]
+    o = results.get("online")
+    if o:
+        lines += ["", f"The robot during a trial: fitted on the {c['lengths'][-1]}-request "
+                      f"corpus ({o['chosen']['smoothing']}, context {o['chosen']['context']}, "
+                      f"n-gram share {o['chosen']['ngram_weight']:g}), asked before each of "
+                      f"{o['requests']} requests of one more trial with the history so far; "
+                      f"median ms per request, both paths alternately in this run; same "
+                      f"probabilities on every request: {o['same_probabilities']}.", "",
+                  "| requests so far | predictor (state carried on) | model recounting the "
+                  "history | ratio |", "|---|---|---|---|"]
+        L, block = o["requests"], min(100, o["requests"])
+        spans = {"first": (0, block), "middle": ((L - block) // 2, (L + block) // 2),
+                 "last": (L - block, L)}
+        for where, (a, b) in spans.items():
+            carried, recounted = o["carried_ms"][where], o["recounted_ms"][where]
+            lines.append(f"| {a}-{b - 1} | {carried:.3f} | {recounted:.3f} | "
+                         f"{recounted / carried:.1f}x |")
     return "\n".join(lines) + "\n"
 
 

@@ -185,6 +185,7 @@ def test_the_cli_chooses_egl_before_its_commands_import_mujoco_so_a_headless_ren
     (["bench", "streaming", "--folds", "0"], "argument --folds: expected a number >= 1"),
     (["bench", "streaming", "--hours", "nan"], "argument --hours: expected a number > 0"),
     (["bench", "objects_scaling", "--concentration", "0"], "expected a number > 0"),
+    (["bench", "objects_scaling", "--online", "-1"], "expected a number >= 0"),
     (["bench", "figures", "--folds", "-1"], "expected a number >= 0"),
     (["bench", "efficiency", "--max-requests", "-1"], "expected an integer >= 1"),
     (["demo", "--requests", "0"], "expected an integer >= 1")])

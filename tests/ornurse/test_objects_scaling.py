@@ -1,5 +1,7 @@
 """The next-instrument scaling experiment: corpora of growing trial length from one grammar."""
 
+from dataclasses import replace
+
 import pytest
 
 from ornurse.experiments.objects_scaling import (
@@ -10,7 +12,8 @@ from ornurse.experiments.objects_scaling import (
 )
 from ttsnet.errors import ConfigError
 
-SMALL = ObjectsScalingConfig(lengths=(6, 12), subjects=3, trials=2, instruments=4, seed=5)
+SMALL = ObjectsScalingConfig(lengths=(6, 12), subjects=3, trials=2, instruments=4, seed=5,
+                             online=0)
 
 
 def test_every_trial_has_the_length_asked_for_and_a_seed_gives_the_same_sequences():
@@ -31,6 +34,18 @@ def test_the_report_has_a_row_per_length_with_each_methods_cost_and_scores():
         assert all(0.0 <= m["top1"] <= 1.0 and m["cpu_s"] >= 0.0 for m in row["methods"].values())
     assert set(results["growth_exponent"]) == {"counts", "robot"}
     assert "| 12 | 72 |" in markdown(results)
+    assert results["online"] is None and "during a trial" not in markdown(results)
+
+
+def test_the_robot_asked_during_a_trial_is_timed_against_recounting_with_the_same_answers():
+    results = run_objects_scaling(replace(SMALL, methods=("robot",), online=250))
+    online = results["online"]
+    assert online["requests"] == 250 and online["same_probabilities"] is True
+    assert set(online["carried_ms"]) == set(online["recounted_ms"]) == {"first", "middle", "last"}
+    assert all(v > 0 for v in online["carried_ms"].values())
+    assert "| 75-174 |" in markdown(results)  # the middle 100 of 250 requests
+    with pytest.raises(ConfigError, match="online must be >= 0"):
+        run_objects_scaling(replace(SMALL, online=-1))
 
 
 def test_a_corpus_that_leave_one_subject_out_cannot_split_is_a_config_error():

@@ -18,7 +18,13 @@ from ttsnet.next_instrument import (
     fit_robot,
     trial_features,
 )
-from ttsnet.next_instrument.features import COUNT_CAP, RECENT, n_features
+from ttsnet.next_instrument.features import (
+    COUNT_CAP,
+    RECENT,
+    TrialState,
+    n_features,
+    trial_state,
+)
 from ttsnet.next_instrument.ngram import RUN_CAP, NgramConfig
 
 TOOLS = ["scalpel", "forceps", "scissors", "needle"]
@@ -69,12 +75,18 @@ def test_the_regression_fits_and_predicts_the_same_from_dense_and_sparse_rows():
     assert dense.proba_features(X).argmax(axis=1).tolist() != [0] * len(y)
 
 
-def test_the_last_row_alone_equals_the_last_of_all_rows():
+def test_a_trial_state_pushed_one_request_at_a_time_writes_the_rows_of_trial_features():
     ids = [1, 2, 2, 3, 1, 1, 1, 4, 2]
-    for final, position in ((False, None), (True, None), (True, 20)):
-        every = trial_features(ids, 4, position, final=final)
-        np.testing.assert_array_equal(trial_features(ids, 4, position, final=final,
-                                                     last_only=True), every[-1:])
+    every = trial_features(ids, 4, final=True)
+    state = TrialState(4)
+    for t, instrument in enumerate(ids):
+        np.testing.assert_array_equal(state.row(), every[t:t + 1])
+        state.push(instrument)
+    np.testing.assert_array_equal(state.row(), every[-1:])
+    np.testing.assert_array_equal(state.row(20), trial_features(ids, 4, 20, final=True)[-1:])
+    assert state.length == len(ids) and state.recent_ids == [1, 4, 2]
+    assert trial_state(ids, 4, keep=5).recent_ids == [1, 1, 1, 4, 2]
+    assert TrialState(4, keep=5).recent_ids == []
 
 
 def test_the_first_row_of_a_trial_sees_only_the_start_of_the_trial():
@@ -221,3 +233,68 @@ def test_the_models_refuse_counts_and_costs_that_are_not_numbers_of_their_range(
 def test_the_models_take_numpy_counts():
     assert FeatureModel(np.int64(3), C=np.float32(2)).n_instruments == 3
     assert NgramModel(np.int32(3), np.int64(2)).max_context == 2
+
+
+def _mixed_robot():
+    trials = counted_trials(4, 5, seed=1)
+    ngram = NgramModel(4, 3).fit(trials.values())
+    features = FeatureModel(4, C=1.0).fit(trials.values())
+    return RobotModel(ngram, NgramConfig(run_length=True), features, 0.6)
+
+
+def test_a_predictor_asked_about_a_growing_trial_counts_each_request_once(monkeypatch):
+    robot = _mixed_robot()
+    pushes = []
+    push = TrialState.push
+    monkeypatch.setattr(TrialState, "push", lambda self, i: (pushes.append(i), push(self, i)))
+    predictor = NextInstrumentPredictor(robot, TOOLS)
+    history = [TOOLS[i - 1] for i in [1, 1, 1, 2, 3, 3, 3, 4] * 5]
+    got = [predictor.probability_vector(history[:n]) for n in range(len(history) + 1)]
+    assert len(pushes) == len(history)  # not 1 + 2 + ... + 40: the state goes on
+    pushes.clear()
+    fresh = [robot.proba([TOOLS.index(name) + 1 for name in history[:n]])
+             for n in range(len(history) + 1)]
+    np.testing.assert_array_equal(np.array(got), np.array(fresh))
+
+
+def test_a_predictor_asked_about_another_trial_or_a_changed_history_starts_again():
+    robot = _mixed_robot()
+    predictor = NextInstrumentPredictor(robot, TOOLS)
+
+    def expected(names):
+        return robot.proba([TOOLS.index(name) + 1 for name in names])
+
+    history = ["scalpel", "forceps", "forceps"]
+    predictor.probability_vector(history)
+    history.append("needle")  # the caller's list changed after the call: not the cached copy
+    for names in (history, ["scalpel", "needle"], [], ["scalpel", "needle", "scissors"],
+                  ("scalpel", "needle", "scissors", "scissors")):
+        np.testing.assert_array_equal(predictor.probability_vector(names), expected(names))
+    with pytest.raises(ValueError, match="unknown instrument"):
+        predictor.probability_vector(["scalpel", "needle", "scissors", "spoon"])
+    # the failed call left the trial as it was
+    np.testing.assert_array_equal(predictor.probability_vector(["scalpel", "needle", "scissors",
+                                                                "scissors", "needle"]),
+                                  expected(["scalpel", "needle", "scissors", "scissors",
+                                            "needle"]))
+
+
+@pytest.mark.parametrize("bad, message", [
+    ("scalpel", "single string"), (5, "sequence of instrument names, got int"),
+    ([["scalpel"]], "unknown instrument"), (["Scalpel"], "unknown instrument")])
+def test_a_history_that_is_not_a_list_of_known_names_is_an_input_error(bad, message):
+    predictor = NextInstrumentPredictor(_mixed_robot(), TOOLS)
+    with pytest.raises(InputError, match=message):
+        predictor.probability_vector(bad)
+
+
+def test_a_trial_state_of_another_model_is_an_input_error():
+    robot = _mixed_robot()
+    assert robot.new_trial().keep == robot.ngram.window
+    np.testing.assert_array_equal(robot.proba(trial_state([1, 2, 3], 4, keep=RUN_CAP)),
+                                  robot.proba([1, 2, 3]))
+    for state in (TrialState(4), TrialState(3, keep=RUN_CAP)):
+        with pytest.raises(InputError, match="not one of this model's"):
+            robot.proba(state)
+    with pytest.raises(InputError, match="knows 3 instruments"):
+        robot.features.proba(TrialState(3))

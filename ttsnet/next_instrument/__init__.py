@@ -8,7 +8,8 @@ issue 12).
 - :mod:`~ttsnet.next_instrument.baselines`: the five Table 3 baselines on the trigram;
 - :mod:`~ttsnet.next_instrument.ngram`: smoothed n-gram models of request sequences;
 - :mod:`~ttsnet.next_instrument.features`: a logistic regression over features of the whole
-  trial so far (counts, position, run length, a trial cache);
+  trial so far (counts, position, run length, a trial cache), kept up to date one request at a
+  time by :class:`TrialState`;
 - :mod:`~ttsnet.next_instrument.predictor`: the robot's calibrated model, chosen on the training
   subjects, and :class:`NextInstrumentPredictor`, the object the policy asks during a trial;
 - :mod:`~ttsnet.next_instrument.scores`: weighted F1 median/MAD, accuracy, log loss, Brier,
@@ -25,7 +26,7 @@ from ttsnet.next_instrument.evaluate import (
     check_requests,
     evaluate_next_instrument,
 )
-from ttsnet.next_instrument.features import FeatureModel, trial_features
+from ttsnet.next_instrument.features import FeatureModel, TrialState, trial_features, trial_state
 from ttsnet.next_instrument.hmm import (
     BatchedCategoricalHMM,
     InstrumentHMM,
@@ -63,10 +64,10 @@ from ttsnet.next_instrument.sequences import (
 __all__ = [
     "BASELINES", "COUNTS", "METHODS", "ORDER", "TABLE3_METHODS", "BatchedCategoricalHMM",
     "FeatureModel", "InstrumentHMM", "NextInstrumentPredictor", "NgramConfig", "NgramModel",
-    "RobotModel", "brier", "candidate_grid", "check_requests", "commit_rate",
+    "RobotModel", "TrialState", "brier", "candidate_grid", "check_requests", "commit_rate",
     "evaluate_next_instrument", "expected_calibration_error", "fit_baseline", "fit_robot",
     "history_trigram", "hmm_log_likelihood", "id_sequences", "instrument_ids", "log_loss",
     "make_baseline", "median_mad", "random_oversample", "reliability_table", "scaled_forward",
-    "score_predictions", "select_ngram", "top_k_accuracy", "trial_features", "trigram_dataset",
-    "weighted_f1",
+    "score_predictions", "select_ngram", "top_k_accuracy", "trial_features",
+    "trial_state", "trigram_dataset", "weighted_f1",
 ]

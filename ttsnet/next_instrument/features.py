@@ -46,44 +46,86 @@ def n_features(n_instruments: int) -> int:
     return RECENT * (V + 1) + V * (COUNT_CAP + 1) + RUN_CAP + 1 + 2 + V
 
 
+class TrialState:
+    """The trial so far as the feature regression reads it, updated one request at a time: a
+    row costs O(V) however long the trial is (the robot asks once per request, and a trial may
+    run to thousands of requests).
+
+    ``keep``: how many of the latest ids :attr:`recent_ids` holds (at least ``RECENT``; the
+    robot's n-gram reads that many).
+    """
+
+    def __init__(self, n_instruments: int, keep: int = RECENT):
+        if not is_int(n_instruments, low=1) or not is_int(keep, low=1):
+            raise InputError(f"TrialState needs integers n_instruments >= 1 and keep >= 1, got "
+                             f"{n_instruments!r}, {keep!r}")
+        V = self.n_instruments = int(n_instruments)
+        self.keep = max(int(keep), RECENT)
+        self.length = 0  # requests so far
+        self.counts = np.zeros(V, dtype=np.int64)
+        self.cache = np.zeros((V + 1, V))  # cache[a, j]: j followed a earlier in the trial
+        self.run, self.last = 0, 0
+        self._recent = [0] * self.keep  # 0 before the start of the trial
+        self._offsets = (RECENT * (V + 1), np.arange(V) * (COUNT_CAP + 1))
+
+    @property
+    def recent_ids(self) -> list[int]:
+        """The latest min(length, keep) ids, oldest first."""
+        return self._recent[self.keep - min(self.length, self.keep):]
+
+    def push(self, instrument: int) -> None:
+        """Add one request (id 1..V, a Python int: the caller has checked it)."""
+        self.cache[self.last, instrument - 1] += 1
+        self.run = self.run + 1 if instrument == self.last else 1
+        self.counts[instrument - 1] += 1
+        self.last = instrument
+        self._recent = self._recent[1:] + [instrument]
+        self.length += 1
+
+    def write(self, row: np.ndarray, position: int | None = None) -> None:
+        """Fill ``row`` (zeros, (d,)) with the features of the next request; ``position``
+        (requests so far) overrides :attr:`length` when the state holds only the latest."""
+        V, recent = self.n_instruments, self._recent
+        o_count, count_index = self._offsets
+        for k in range(RECENT):
+            row[k * (V + 1) + recent[-1 - k]] = 1.0
+        row[o_count + count_index + np.minimum(self.counts, COUNT_CAP)] = 1.0
+        o_run = o_count + V * (COUNT_CAP + 1)
+        row[o_run + min(self.run, RUN_CAP)] = 1.0
+        o_pos = o_run + RUN_CAP + 1
+        at = self.length if position is None else position
+        row[o_pos], row[o_pos + 1] = np.log1p(at), min(at, POSITION_CAP) / POSITION_CAP
+        row[o_pos + 2:] = np.minimum(self.cache[self.last], CACHE_CAP) / CACHE_CAP
+
+    def row(self, position: int | None = None) -> np.ndarray:
+        """(1, d): the features of the next request (as :meth:`write`)."""
+        out = np.zeros((1, n_features(self.n_instruments)))
+        self.write(out[0], position)
+        return out
+
+
 def trial_features(ids: Sequence[int], n_instruments: int, position: int | None = None,
-                   final: bool = False, last_only: bool = False) -> np.ndarray:
+                   final: bool = False) -> np.ndarray:
     """Feature rows of one trial (ids 1..V): row t from the ids before request t, (len(ids), d);
     with ``final`` also one more row after the last id (the history ``ids`` itself), and
-    ``position`` (requests so far, >= len(ids)) overriding that row's position. ``last_only``:
-    only the last of those rows, (1, d), at a cost that stays linear in ``len(ids)`` (the robot
-    asks this once per request during a trial)."""
-    V = n_instruments
-    ids = request_id_list(ids, V)  # Python ints: the loop below reads them one by one
-    n_rows = len(ids) + bool(final)
-    out = np.zeros((1 if last_only else n_rows, n_features(V)))
-    counts = np.zeros(V, dtype=np.int64)
-    cache = np.zeros((V + 1, V))  # cache[a, j]: j followed a earlier in the trial
-    run, last = 0, 0
-    recent = [0] * RECENT
-    o_count = RECENT * (V + 1)
-    o_run = o_count + V * (COUNT_CAP + 1)
-    o_pos = o_run + RUN_CAP + 1
-    o_cache = o_pos + 2
-    for t in range(n_rows):
-        if not last_only or t == n_rows - 1:
-            row = out[-1 if last_only else t]
-            for k in range(RECENT):
-                row[k * (V + 1) + recent[-1 - k]] = 1.0
-            row[o_count + np.arange(V) * (COUNT_CAP + 1) + np.minimum(counts, COUNT_CAP)] = 1.0
-            row[o_run + min(run, RUN_CAP)] = 1.0
-            at = position if (final and t == n_rows - 1 and position is not None) else t
-            row[o_pos], row[o_pos + 1] = np.log1p(at), min(at, POSITION_CAP) / POSITION_CAP
-            row[o_cache:] = np.minimum(cache[last], CACHE_CAP) / CACHE_CAP
-        if t == len(ids):
-            break
-        current = int(ids[t])
-        cache[last, current - 1] += 1
-        run = run + 1 if current == last else 1
-        counts[current - 1] += 1
-        last = current
-        recent = recent[1:] + [current]
+    ``position`` (requests so far, >= len(ids)) overriding that row's position."""
+    ids = request_id_list(ids, n_instruments)  # Python ints: the loop below reads them one by one
+    out = np.zeros((len(ids) + bool(final), n_features(n_instruments)))
+    state = TrialState(n_instruments)
+    for t, instrument in enumerate(ids):
+        state.write(out[t])
+        state.push(instrument)
+    if final:
+        state.write(out[-1], position)
     return out
+
+
+def trial_state(ids: Sequence[int], n_instruments: int, keep: int = RECENT) -> TrialState:
+    """The :class:`TrialState` after the requests ``ids`` (1..V), checked."""
+    state = TrialState(n_instruments, keep)
+    for instrument in request_id_list(ids, n_instruments):
+        state.push(instrument)
+    return state
 
 
 class FeatureModel:
@@ -153,11 +195,17 @@ class FeatureModel:
             return np.zeros((0, self.n_instruments))
         return self.proba_features(np.vstack(rows))
 
-    def proba(self, history: Sequence[int], position: int | None = None) -> np.ndarray:
-        """(V,) P(next id | ``history``), ``position`` the requests so far in the trial when
-        ``history`` holds only the latest of them."""
-        return self.proba_features(trial_features(history, self.n_instruments, position,
-                                                  final=True, last_only=True))[0]
+    def proba(self, history: Sequence[int] | TrialState, position: int | None = None
+              ) -> np.ndarray:
+        """(V,) P(next id | ``history``: the ids so far, or their :class:`TrialState`),
+        ``position`` the requests so far in the trial when ``history`` holds only the latest
+        of them."""
+        if not isinstance(history, TrialState):
+            history = trial_state(history, self.n_instruments)
+        elif history.n_instruments != self.n_instruments:
+            raise InputError(f"the trial state knows {history.n_instruments} instruments, the "
+                             f"model {self.n_instruments}")
+        return self.proba_features(history.row(position))[0]
 
     def to_json(self) -> str:
         """The fitted coefficients as JSON."""

@@ -115,6 +115,12 @@ class NgramModel:
                 self.run_continuation[k].setdefault(context[:-1], np.zeros(V))[:] += c > 0
         return self
 
+    @property
+    def window(self) -> int:
+        """How many of a history's latest ids a prediction reads: the longest context and the
+        run length (capped at ``RUN_CAP``) depend on no earlier one."""
+        return max(self.max_context, RUN_CAP)
+
     def proba(self, history: Sequence[int], config: NgramConfig) -> np.ndarray:
         """(V,) P(next id | ``history``: the trial's ids so far, oldest first), sums to 1."""
         return self.proba_histories([list(history)], [config])[0, 0]
@@ -126,9 +132,8 @@ class NgramModel:
     def proba_rows_many(self, trials: Iterable[Sequence[int]], configs: Sequence[NgramConfig]
                         ) -> np.ndarray:
         """(len(configs), n, V): :meth:`proba_rows` under each config."""
-        # only the last max_context ids and the run length (capped) matter: a window of them
-        # keeps the cost linear in a trial's length
-        window = max(self.max_context, RUN_CAP)
+        # a window of the latest ids keeps the cost linear in a trial's length
+        window = self.window
         histories = [ids[max(0, t - window):t] for ids in trials for t in range(len(ids))]
         return self.proba_histories(histories, configs)
 

@@ -23,13 +23,19 @@ from ttsnet.checks import is_int, is_real
 from ttsnet.corpus import Corpus
 from ttsnet.errors import InputError
 from ttsnet.loso import run_folds
-from ttsnet.next_instrument.features import FeatureModel, trial_features
+from ttsnet.next_instrument.features import (
+    FeatureModel,
+    TrialState,
+    trial_features,
+    trial_state,
+)
 from ttsnet.next_instrument.hmm import _MODEL_FILE as _HMM_FILE
 from ttsnet.next_instrument.hmm import InstrumentHMM
 from ttsnet.next_instrument.ngram import NgramConfig, NgramModel, config_to_dict, temper
 from ttsnet.next_instrument.scores import log_loss
 from ttsnet.next_instrument.sequences import (
     history_ids,
+    history_names,
     id_sequences,
     instrument_ids,
     trigram_dataset,
@@ -155,9 +161,22 @@ class RobotModel:
             return p
         return self.weight * p + (1.0 - self.weight) * self.features.proba_rows(trials)
 
-    def proba(self, history: Sequence[int], position: int | None = None) -> np.ndarray:
-        """(V,) P(next id | ``history``); ``position``: requests so far in the trial."""
-        p = self.ngram.proba(history, self.config)
+    def new_trial(self) -> TrialState:
+        """An empty :class:`TrialState` keeping as many ids as the n-gram reads: ``push`` each
+        request of a trial into it and ask :meth:`proba` at O(V) a request."""
+        return TrialState(self.n_instruments, keep=self.ngram.window)
+
+    def proba(self, history: Sequence[int] | TrialState, position: int | None = None
+              ) -> np.ndarray:
+        """(V,) P(next id | ``history``: the trial's ids so far, or their state from
+        :meth:`new_trial`); ``position``: requests so far in the trial."""
+        if not isinstance(history, TrialState):
+            history = trial_state(history, self.n_instruments, keep=self.ngram.window)
+        elif history.n_instruments != self.n_instruments or history.keep < self.ngram.window:
+            raise InputError(f"the trial state ({history.n_instruments} instruments, keeping "
+                             f"{history.keep} ids) is not one of this model's (new_trial: "
+                             f"{self.n_instruments} instruments, {self.ngram.window} ids)")
+        p = self.ngram.proba(history.recent_ids, self.config)
         if self.features is None or self.weight == 1.0:
             return p
         return self.weight * p + (1.0 - self.weight) * self.features.proba(history, position)
@@ -262,6 +281,7 @@ class NextInstrumentPredictor:
             raise InputError(f"the robot model knows {model.n_instruments} instruments, "
                              f"the list has {len(self.instruments)}")
         self.method, self.model, self.config, self._history = "robot", model, model.config, None
+        self._last_trial: tuple[list[str], TrialState | None] = ([], None)
 
     @classmethod
     def from_corpus(cls, corpus: Corpus, method: str = "robot", random_state: int | None = 0,
@@ -298,14 +318,14 @@ class NextInstrumentPredictor:
         whether the tray can still give it; an unavailable one gets probability 0 and the rest
         is renormalised (all unavailable: an error).
         """
-        ids = history_ids(handed_so_far, self.instruments)
-        if position is not None and not is_int(position, low=len(ids)):
+        trial = (history_ids(handed_so_far, self.instruments) if self._history is not None
+                 else self._trial(handed_so_far))
+        n_so_far = len(trial) if isinstance(trial, list) else trial.length
+        if position is not None and not is_int(position, low=n_so_far):
             raise InputError(f"position must be an integer >= len(handed_so_far) "
-                             f"({len(ids)}), got {position!r}")
-        if self._history is not None:
-            p = self._history.vector(ids)
-        else:
-            p = self.model.proba(ids, position)
+                             f"({n_so_far}), got {position!r}")
+        p = (self._history.vector(trial) if self._history is not None
+             else self.model.proba(trial, position))
         if available is None:
             return p
         mask = np.asarray(available)
@@ -318,6 +338,21 @@ class NextInstrumentPredictor:
         total = p.sum()
         # every available kind had probability 0 (an HMM never trained on it): uniform over them
         return p / total if total > 0 else mask / mask.sum()
+
+    def _trial(self, handed_so_far: Sequence[str]) -> TrialState:
+        """The robot model's state after ``handed_so_far``. A policy asks once per request,
+        each time with one more name: when this history extends the last call's, that call's
+        state takes the new names alone (the model's work is O(V) a request, not O(history);
+        only the list comparison that tells an extension stays linear, at C speed), else it
+        is counted from the start."""
+        names = history_names(handed_so_far)
+        seen, state = self._last_trial
+        if state is None or len(names) < len(seen) or names[:len(seen)] != seen:
+            seen, state = [], self.model.new_trial()
+        for instrument in history_ids(names[len(seen):], self.instruments):  # checked first
+            state.push(instrument)
+        self._last_trial = (names, state)
+        return state
 
     def probabilities(self, handed_so_far: Sequence[str], **kwargs: Any) -> dict[str, float]:
         """Instrument name -> probability of being requested next (keywords as

@@ -8,7 +8,7 @@ requested before it in the same trial, oldest first, zero-padded at the start of
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Hashable, Mapping, Sequence
 
 import numpy as np
 
@@ -71,13 +71,24 @@ def trigram_dataset(
     return table[:, :ORDER], table[:, ORDER], np.asarray(subjects, dtype=object)
 
 
-def history_ids(handed_so_far: Sequence[str], instruments: Sequence[str]) -> list[int]:
-    """The ids of ``handed_so_far`` (names, oldest first); unknown names are an error."""
-    ids = instrument_ids(instruments)
+def history_names(handed_so_far: Sequence[str]) -> list[str]:
+    """``handed_so_far`` (instrument names, oldest first) as a new list; a single string is an
+    error (it would read as one name per character)."""
     if isinstance(handed_so_far, str):
         raise InputError(f"handed_so_far must be a sequence of instrument names, "
                          f"got the single string {handed_so_far!r}")
-    unknown = [name for name in handed_so_far if name not in ids]
+    try:
+        return list(handed_so_far)
+    except TypeError:
+        raise InputError(f"handed_so_far must be a sequence of instrument names, got "
+                         f"{type(handed_so_far).__name__}") from None
+
+
+def history_ids(handed_so_far: Sequence[str], instruments: Sequence[str]) -> list[int]:
+    """The ids of ``handed_so_far`` (names, oldest first); unknown names are an error."""
+    ids = instrument_ids(instruments)
+    handed_so_far = history_names(handed_so_far)
+    unknown = [name for name in handed_so_far if not isinstance(name, Hashable) or name not in ids]
     if unknown:
         raise InputError(f"unknown instrument name(s) {unknown}; expected names from "
                          f"{list(instruments)}")
