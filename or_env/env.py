@@ -63,6 +63,7 @@ the surgeon is waiting, and the frames until the next request starts.
 
 from __future__ import annotations
 
+import copy
 import os
 import sys
 import time
@@ -380,14 +381,22 @@ class ScrubNurseEnv(gym.Env):
         if options is not None and not isinstance(options, Mapping):
             raise InputError(f"reset options must be a dict (keys 'subject', 'trial', 'corpus'), "
                              f"got {type(options).__name__} {options!r}")
-        super().reset(seed=seed)
-        subject, trial, recording, events, source, said = self._pick_trial(dict(options or {}))
-        for e in events:
-            if e.label == "give" and e.instrument not in self._kind_id:
-                raise InputError(f"trial {subject}/{trial} requests {e.instrument!r}, which the "
-                                 f"tray lacks ({list(self.instruments)})")
-        self._timeline = SurgeonTimeline(recording.signals, events, source, RATE_HZ,
-                                         self.config.waiting_chunk)
+        # a reset that fails leaves the env as it was: its corpus and its random stream
+        before = self._corpus, copy.deepcopy((self._np_random, self._np_random_seed))
+        try:
+            super().reset(seed=seed)
+            subject, trial, recording, events, source, said = self._pick_trial(
+                dict(options or {}))
+            for e in events:
+                if e.label == "give" and e.instrument not in self._kind_id:
+                    raise InputError(f"trial {subject}/{trial} requests {e.instrument!r}, which "
+                                     f"the tray lacks ({list(self.instruments)})")
+            timeline = SurgeonTimeline(recording.signals, events, source, RATE_HZ,
+                                       self.config.waiting_chunk)
+        except BaseException:
+            self._corpus, (self._np_random, self._np_random_seed) = before
+            raise
+        self._timeline = timeline
         for r in self._timeline.requests:
             r.named = r.start in said
         # Drawn after every other use of the reset seed, so the recogniser changes nothing else.
@@ -414,19 +423,24 @@ class ScrubNurseEnv(gym.Env):
 
     # ------------------------------------------------------------------ stepping
     def _check_action(self, action) -> int:
-        a = np.asarray(action)
-        if a.shape != () or not np.issubdtype(a.dtype, np.integer) or isinstance(action, bool):
-            raise InputError(f"action must be one integer in [0, {self.action_space.n}) "
-                             f"(0 noop, 1 cancel, 2 prepare, 3 ask, 4 present, {FETCH0}+j fetch, "
-                             f"{FETCH0 + len(self.instruments)}+j stage and "
-                             f"{FETCH0 + 2 * len(self.instruments)}+j park instruments[j]), "
-                             f"got {action!r}")
-        if not 0 <= int(a) < self.action_space.n:
-            raise InputError(f"action {int(a)} out of range [0, {self.action_space.n}): 0 noop, "
+        if type(action) is int:  # numpy would hold one beyond 64 bits as an object
+            value = action
+        else:
+            a = np.asarray(action)
+            if a.shape != () or not np.issubdtype(a.dtype, np.integer) \
+                    or isinstance(action, bool):
+                raise InputError(f"action must be one integer in [0, {self.action_space.n}) "
+                                 f"(0 noop, 1 cancel, 2 prepare, 3 ask, 4 present, {FETCH0}+j "
+                                 f"fetch, {FETCH0 + len(self.instruments)}+j stage and "
+                                 f"{FETCH0 + 2 * len(self.instruments)}+j park instruments[j]), "
+                                 f"got {action!r}")
+            value = int(a)
+        if not 0 <= value < self.action_space.n:
+            raise InputError(f"action {value} out of range [0, {self.action_space.n}): 0 noop, "
                              f"1 cancel, 2 prepare, 3 ask, 4 present, {FETCH0}+j fetch and "
                              f"{FETCH0 + len(self.instruments)}+j stage, "
                              f"{FETCH0 + 2 * len(self.instruments)}+j park {list(self.instruments)}")
-        return int(a)
+        return value
 
     def _apply(self, action: int, t: float) -> None:
         ctl = self.controller

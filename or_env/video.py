@@ -15,7 +15,11 @@ from ttsnet.errors import InputError
 class VideoWriter:
     """Frames appended one at a time, so a long episode never sits in memory (MP4); a GIF is
     encoded at :meth:`close`. The suffix of ``path`` picks the format: ``.mp4`` (H.264 via
-    imageio-ffmpeg) or ``.gif``. Use as a context manager."""
+    imageio-ffmpeg) or ``.gif``. Use as a context manager.
+
+    H.264 in yuv420p (what players read) needs an even width and height: an MP4 of odd-sized
+    frames gets one more column or row, a copy of the last one (libx264 refused such frames:
+    an empty file or a broken pipe from ffmpeg)."""
 
     def __init__(self, path: str | Path, fps: float = RATE_HZ):
         self.path = Path(path)
@@ -44,7 +48,7 @@ class VideoWriter:
                 self.path.parent.mkdir(parents=True, exist_ok=True)
                 self._writer = imageio.get_writer(self.path, fps=self.fps, codec="libx264",
                                                   macro_block_size=1, ffmpeg_log_level="error")
-            self._writer.append_data(f)
+            self._writer.append_data(_even(f))
         self.count += 1
 
     def close(self) -> Path:
@@ -68,6 +72,14 @@ class VideoWriter:
             self.close()
         elif self._writer is not None:
             self._writer.close()
+
+
+def _even(frame: np.ndarray) -> np.ndarray:
+    """``frame`` padded by edge copies to an even height and width."""
+    h, w = frame.shape[:2]
+    if h % 2 == 0 and w % 2 == 0:
+        return frame
+    return np.pad(frame, ((0, h % 2), (0, w % 2), (0, 0)), mode="edge")
 
 
 def write_video(path: str | Path, frames: Iterable[np.ndarray], fps: float = RATE_HZ) -> Path:

@@ -123,6 +123,12 @@ def test_invalid_actions_raise_a_clear_value_error(env, action):
         env.step(action)
 
 
+def test_an_integer_beyond_64_bits_is_an_action_out_of_range(env):
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=f"action {10**20} out of range"):
+        env.step(10**20)
+
+
 def test_prepare_hovers_over_the_tray_and_a_following_fetch_starts_from_there(env):
     from controllers.handover import PHASE_NAMES
 
@@ -306,6 +312,26 @@ def test_a_rejected_corpus_in_reset_options_leaves_the_env_as_it_was(tmp_path):
     e.close()
 
 
+def test_a_reset_that_fails_on_its_options_changes_neither_the_corpus_nor_the_random_stream(
+        tmp_path):
+    save_corpus(SyntheticSurgeon(SurgeonConfig(n_subjects=1, n_trials=1)).corpus(),
+                tmp_path / "one")
+    tried, untouched = ScrubNurseEnv(), ScrubNurseEnv()
+    for e in (tried, untouched):
+        e.reset(seed=3)
+    for options in ({"corpus": tmp_path / "one", "subject": "S05"},
+                    {"corpus": tmp_path / "one", "trial": 2}):
+        with pytest.raises(ValueError, match="unknown subject|has no trial"):
+            tried.reset(seed=11, options=options)
+        assert tried._corpus is None  # the corpus of the failed reset is not replayed
+    # an unseeded reset goes on with the stream of the last reset that succeeded
+    for _ in range(3):
+        a, b = tried.reset()[1], untouched.reset()[1]
+        assert (a["subject"], a["trial"]) == (b["subject"], b["trial"])
+        assert a["subject"] in tried._surgeon.subject_ids
+    tried.close(), untouched.close()
+
+
 def test_a_deep_copied_or_pickled_env_goes_on_exactly_as_the_original():
     import copy
     import pickle
@@ -391,6 +417,20 @@ def test_video_writer_appends_frames_one_at_a_time(tmp_path):
     import imageio.v2 as imageio
     with imageio.get_reader(tmp_path / "ramp.mp4") as reader:
         assert reader.count_frames() == 30
+
+
+def test_an_mp4_of_odd_sized_frames_is_padded_to_the_even_size_h264_needs(tmp_path):
+    import imageio.v2 as imageio
+
+    frame = np.zeros((121, 161, 3), np.uint8)
+    frame[:, -1] = 255  # the last column: copied into the padding
+    for count in (3, 40):  # libx264 refused these: an empty file, or ffmpeg's broken pipe
+        path = write_video(tmp_path / f"odd{count}.mp4", [frame] * count)
+        with imageio.get_reader(path) as reader:
+            first = reader.get_data(0)
+            assert reader.count_frames() == count
+        assert first.shape == (122, 162, 3)
+        assert first[:, -1].mean() > 200 and first[:, :100].mean() < 30
 
 
 def test_bad_reset_options_and_config_values_are_rejected(env):
