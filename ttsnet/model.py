@@ -296,7 +296,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         self.quantizer_ = PercentileQuantizer(self.n_levels).fit(self._features(X))
 
     def _fit_networks(self, levels: list[np.ndarray]) -> None:
-        config = self._snn_config()
+        config = self.snn_config()
         self.networks_, self.groups_, self.training_logs_ = [], [], []
         for j in range(len(self.feature_specs_)):
             seed = _feature_seed(self.random_state, j)
@@ -309,7 +309,9 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
                 self.training_logs_.append(net.train(stimuli, seed=seed))
                 self.networks_.append(net)
 
-    def _snn_config(self) -> SNNConfig:
+    def snn_config(self) -> SNNConfig:
+        """The :class:`SNNConfig` every network of this model is built with (kernels, T window,
+        stimulus current, STDP rule, presentations), from the parameters."""
         return SNNConfig(kernels=tuple(self.kernels), t_ms=self.t_ms, i_stim=float(self.i_stim),
                          stdp=STDPConfig(rule=self.stdp_rule),
                          n_presentations=self.n_presentations)
@@ -381,8 +383,8 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
             return out
         levels = self.quantizer_.transform(self._features(X))
         spikes, _ = self._simulate(levels)
-        frames = [min(lv.shape[0], self._max_frames) for lv in levels]
-        return {tau: (spikes, np.array([prefix_length(n, tau) for n in frames]) * self.neurons_per_level)
+        return {tau: (spikes, np.array([self.descriptor_window_ms(lv.shape[0], tau, "prefix")
+                                        for lv in levels]))
                 for tau in taus}
 
     def _descriptors_of(self, responses: dict, n_bins: int, time_bins: int = 1) -> dict:
@@ -463,8 +465,21 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         return give_labels(self.classes_, score > 0 if self.head == "paper" else score >= 0)
 
     @property
-    def _max_frames(self) -> int:
+    def max_frames(self) -> int:
+        """Frames of an event (after the lead-in) that fit the T window: later ones are not
+        encoded."""
         return frames_that_fit(self.t_ms, self.neurons_per_level)
+
+    def descriptor_window_ms(self, n_frames: int, tau: float = 1.0, mode: str | None = None
+                             ) -> int:
+        """The span (ms) the NHNF counts over for an event of ``n_frames`` (after the lead-in)
+        seen to fraction ``tau``: in ``"prefix"`` mode the stimulated span of the frames seen,
+        ceil(tau * min(n_frames, max_frames)) x neurons_per_level; in ``"continue"`` mode
+        (the input stops at tau, the network runs on) the whole T window. ``mode`` defaults to
+        ``partial_mode``."""
+        if (mode or self.partial_mode) == "continue":
+            return int(self.t_ms)
+        return prefix_length(min(n_frames, self.max_frames), tau) * self.neurons_per_level
 
     def _simulate(self, levels: list[np.ndarray]) -> tuple[list, np.ndarray]:
         """Each network's response to its feature's level sequences, over the full T window."""
@@ -474,7 +489,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
             if self.use_network:
                 spikes.append(self.networks_[j].simulate(stimuli))
             else:
-                spikes.append(stimulus_batch(stimuli, self._snn_config()))
+                spikes.append(stimulus_batch(stimuli, self.snn_config()))
         return spikes, np.full(len(levels), self.t_ms)
 
     # ------------------------------------------------------------------ helpers
@@ -568,7 +583,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
             model = cls(**params)
             model._validate_params()
             challengers, taus = model._check_params()
-            model._snn_config()  # kernels, currents and STDP rule
+            model.snn_config()  # kernels, currents and STDP rule
         except (TypeError, ValueError) as exc:  # unknown names; values of the wrong type or range
             raise InputError(f"{meta_path}: params: {exc}") from None
         model.n_features_in_ = int(field(meta, "n_features_in", meta_path,
@@ -595,7 +610,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         model.quantizer_.low_ = real_array(head["low"], (n_specs,), head_path, "low")
         model.quantizer_.high_ = real_array(head["high"], (n_specs,), head_path, "high")
         model.quantizer_.n_features_in_ = n_specs
-        groups, n_exc = head["groups"], model._snn_config().n_exc
+        groups, n_exc = head["groups"], model.snn_config().n_exc
         shape = (n_specs, model.n_levels, model.neurons_per_level)
         if groups.shape != shape or groups.dtype.kind not in "iu" or groups.min() < 0 \
                 or groups.max() >= n_exc:
@@ -623,7 +638,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
                            for j in range(n_specs)] if model.use_network else []
         for j, net in enumerate(model.networks_):  # built from the params: must agree with them
             set_by_params = [(c.kernels, c.t_ms, c.i_stim, c.stdp.rule, c.n_presentations)
-                             for c in (net.config, model._snn_config())]
+                             for c in (net.config, model.snn_config())]
             if set_by_params[0] != set_by_params[1]:
                 raise InputError(f"{directory / f'network_{j:02d}.npz'}: (kernels, t_ms, i_stim, "
                                  f"stdp rule, n_presentations) {set_by_params[0]} differ from "

@@ -422,9 +422,11 @@ class SpikingNetwork:
         v = np.full(self.n_neurons, V_INIT_MV, np.float32)
         return v, self._abcd[1] * v
 
-    def _kernel_network(self):
-        """Flat ``post``, ``delays``, ``weights`` (views) and the incoming-synapse tables
-        (computed once: connectivity and delays never change after construction)."""
+    def kernel_arrays(self) -> tuple[np.ndarray, ...]:
+        """What the numba kernels (:mod:`ttsnet.snn_kernels`) read of the network: flat
+        ``post``, ``delays``, ``weights`` (views: do not write to them) and the incoming-synapse
+        tables ``in_ptr, in_syn, in_pre, in_delay`` (computed once: connectivity and delays
+        never change after construction)."""
         if self._incoming is None:
             self._incoming = K.incoming_tables(self.post, self.delays, self.n_exc)
         return (self.post.reshape(-1), self.delays.reshape(-1), self.weights.reshape(-1),
@@ -439,7 +441,7 @@ class SpikingNetwork:
         t_ms = int(t_ms)
         ptr, ev_t, ev_n = _pack_stimuli(stimuli, self.n_neurons, t_ms)
         v0, u0 = self.initial_state()
-        tables = self._kernel_network()
+        tables = self.kernel_arrays()
         cap = self.n_neurons * t_ms  # a neuron spikes at most once a step
         n_in = len(ptr) - 1
         # the record buffers are virtual memory, touched only where spikes land; a kernel
@@ -491,7 +493,7 @@ class SpikingNetwork:
         ptr, ev_t, ev_n = _pack_stimuli(stimuli, self.n_neurons, cfg.t_ms)
         order = presentation_order(len(ptr) - 1, n_pres, np.random.default_rng([int(seed), 1]))
         v0, u0 = self.initial_state()
-        tables = self._kernel_network()
+        tables = self.kernel_arrays()
         st = cfg.stdp
         stdp = np.zeros(7, np.float32)
         stdp[K.P_A_PLUS] = st.a_plus

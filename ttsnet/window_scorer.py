@@ -71,7 +71,8 @@ def _stacked_networks(model: TTSNetClassifier, n_neurons: int) -> tuple:
         return (state, state, reals, reals, reals, reals, ints, ints, reals, ints, ints, ints, ints)
     nets = model.networks_
     states = [net.initial_state() for net in nets]
-    rows = [(*states[j], *net._abcd, *net._kernel_network()) for j, net in enumerate(nets)]
+    rows = [(*states[j], *net.neuron_parameters(), *net.kernel_arrays())
+            for j, net in enumerate(nets)]
     return tuple(np.stack([row[k] for row in rows]) for k in range(len(rows[0])))
 
 
@@ -88,24 +89,24 @@ class WindowScorer:
             raise ConfigError(f"a WindowScorer needs a model with probabilities (head='paper'), "
                               f"got head={model.head!r}")
         self.n_channels = int(model.n_features_in_)
-        self._model = model
         self._specs = list(model.feature_specs_)
         self._causal = model.filter_mode == "causal"
         self._lead_in = int(model.lead_in)
         self._low, self._high = model.quantizer_.low_, model.quantizer_.high_
         self._n_levels = int(model.quantizer_.n_levels)
-        self._per = int(model.neurons_per_level)
-        self._max_frames = model._max_frames
+        self._max_frames = model.max_frames
         self._groups = np.ascontiguousarray(np.stack(model.groups_), np.int32)
         self._mean, self._scale = model.scaler_.mean_, model.scaler_.scale_
-        self._head = compile_head(model.classifier_)
-        config = model._snn_config()
+        self._classifier = model.classifier_  # what a head compile_head cannot compile runs
+        self._head = compile_head(self._classifier)
+        config = model.snn_config()
         self._network = (*_stacked_networks(model, config.n_neurons), config.n_exc,
                          config.max_delay_ms, config.t_ms, np.float32(config.i_stim),
                          np.float32(config.v_peak), bool(model.use_network))
         self._nhnf = (int(model.n_bins), model.nhnf_axis == "time", model.nhnf_norm == "window")
-        self._t_ms = int(config.t_ms)
-        self._continue = model.partial_mode == "continue"
+        # the NHNF span of a window of n frames (TTSNetClassifier.descriptor_window_ms at tau 1)
+        self._window_ms = np.array([model.descriptor_window_ms(n)
+                                    for n in range(model.max_frames + 1)], np.int64)
         # compile (or load from numba's cache) the kernels now: a robot's first frame must not
         # wait seconds for the compiler
         self(np.zeros((self._lead_in + 1, self.n_channels)))
@@ -120,15 +121,12 @@ class WindowScorer:
         features = filters.extract(window, self._specs, self._causal)[self._lead_in:]
         levels = fit_length(quantize(features, self._low, self._high, self._n_levels),
                             self._max_frames)
-        # a prefix-mode model reads the NHNF over the frames it saw, a continue-mode one over
-        # the whole simulated window (as TTSNetClassifier._responses does at tau = 1)
-        t_end = self._t_ms if self._continue else levels.shape[0] * self._per
-        return window_descriptor(levels, self._groups, *self._network, t_end,
-                                 *self._nhnf)
+        return window_descriptor(levels, self._groups, *self._network,
+                                 self._window_ms[levels.shape[0]], *self._nhnf)
 
     def __call__(self, window: np.ndarray) -> float:
         """p(give) for ``window`` (frames x channels)."""
         z = (self.descriptor(window) - self._mean) / self._scale
         if self._head is None:
-            return float(self._model.classifier_.predict_proba(z[None, :])[0, 1])
+            return float(self._classifier.predict_proba(z[None, :])[0, 1])
         return self._head(z)

@@ -84,3 +84,23 @@ def test_a_bad_window_is_a_clear_error(window, message):
     scorer = WindowScorer(TTSNetClassifier(**dict(PAPER, n_presentations=10)).fit(X, y))
     with pytest.raises(InputError, match=message):
         scorer(window)
+
+
+@pytest.mark.parametrize("classifier", ["svm", "naive_bayes"])  # compiled; scikit-learn's
+def test_a_scorer_keeps_scoring_the_model_as_it_was_when_the_model_is_refitted(classifier):
+    X, y = toy_events()
+    model = TTSNetClassifier(**dict(PAPER, classifier=classifier)).fit(X, y)
+    scorer = WindowScorer(model)
+    test, _ = toy_events(6, seed=1)
+    before = proba_of_give(model, test).tolist()
+    model.set_params(t_ms=200, partial_mode="prefix").fit(*toy_events(30, seed=2))
+    assert [scorer(x) for x in test] == before != proba_of_give(model, test).tolist()
+
+
+def test_the_descriptor_window_is_the_prefix_seen_in_prefix_mode_and_t_in_continue_mode():
+    model = TTSNetClassifier(t_ms=250, neurons_per_level=5, partial_mode="prefix")
+    assert model.max_frames == 50
+    assert [model.descriptor_window_ms(n) for n in (1, 20, 50, 80)] == [5, 100, 250, 250]
+    assert model.descriptor_window_ms(20, tau=0.1) == 10  # ceil(0.1 x 20) = 2 frames
+    assert model.descriptor_window_ms(20, mode="continue") == 250
+    assert model.set_params(partial_mode="continue").descriptor_window_ms(3, tau=0.5) == 250
