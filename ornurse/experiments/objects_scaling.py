@@ -14,7 +14,8 @@ is not the surgeon's, and its scores say only that the models still learn at eve
 With ``robot`` among the methods it also times the robot as the policy asks it during a trial
 (:func:`online_latency`): fitted on the corpus of the longest trials, asked before each request of
 one more trial of ``online`` requests from the same grammar, the predictor (its trial state goes
-on from request to request) against the same model counting the whole history again each time.
+on from request to request) against the same model counting the whole history again each time
+(and, when the chosen robot is the n-gram alone, its mixture with the feature regression).
 Writes ``objects_scaling.{json,md}``.
 """
 
@@ -79,22 +80,44 @@ def markov_sequences(config: ObjectsScalingConfig, length: int) -> tuple[dict, l
     return sequences, names
 
 
+MIXTURE = 0.7  # n-gram share of the mixture timed beside an n-gram-only robot (the default
+# corpus's folds choose 0.7 most often, docs/RESULTS.md)
+
+
 def online_latency(config: ObjectsScalingConfig, corpus) -> dict:
     """Milliseconds per request of the robot fitted on ``corpus``, asked before each request of
     one trial of ``config.online`` requests (the first trial :func:`markov_sequences` draws at
     that length) with the history so far: the :class:`NextInstrumentPredictor` and the same
     model recounting the history (``RobotModel.proba`` of the ids), alternately, in one run.
-    Medians over the first, middle and last 100 requests, and whether both gave the same
-    probabilities."""
-    import time
+    When the inner folds chose the n-gram alone, the mixture with the feature regression
+    (``MIXTURE`` : 1 - ``MIXTURE``, C 1, fitted on the same corpus) is timed too, as the part
+    whose cost grew with the history. Medians over the first, middle and last 100 requests,
+    and whether both paths gave the same probabilities."""
     from dataclasses import replace
 
-    from ttsnet.next_instrument import NextInstrumentPredictor
+    from ttsnet.next_instrument import FeatureModel, NextInstrumentPredictor, RobotModel
+    from ttsnet.next_instrument.sequences import id_sequences
+
+    chosen = NextInstrumentPredictor.from_corpus(corpus)
+    models = {"chosen": chosen}
+    if chosen.model.features is None:
+        trials = id_sequences(corpus.instrument_sequences(), corpus.instruments).values()
+        regression = FeatureModel(len(corpus.instruments), 1.0).fit(trials)
+        models["mixture"] = NextInstrumentPredictor(
+            RobotModel(chosen.model.ngram, chosen.model.config, regression, MIXTURE),
+            corpus.instruments)
+    sequences, _ = markov_sequences(replace(config, subjects=2, trials=1), config.online)
+    trial = next(iter(sequences.values()))
+    return {"requests": len(trial),
+            **{name: {"model": predictor.model.chosen(), **_timed(predictor, trial)}
+               for name, predictor in models.items()}}
+
+
+def _timed(predictor, trial: list[str]) -> dict:
+    import time
+
     from ttsnet.next_instrument.sequences import history_ids
 
-    predictor = NextInstrumentPredictor.from_corpus(corpus)
-    sequences, names = markov_sequences(replace(config, subjects=2, trials=1), config.online)
-    trial = next(iter(sequences.values()))
     seconds = np.zeros((2, len(trial)))
     same, history = True, []
     for n, name in enumerate(trial):
@@ -102,17 +125,21 @@ def online_latency(config: ObjectsScalingConfig, corpus) -> dict:
         carried = predictor.probability_vector(history)
         seconds[0, n] = time.perf_counter() - start
         start = time.perf_counter()
-        recounted = predictor.model.proba(history_ids(history, names))
+        recounted = predictor.model.proba(history_ids(history, predictor.instruments))
         seconds[1, n] = time.perf_counter() - start
         same = same and bool(np.array_equal(carried, recounted))
         history.append(name)
-    L, block = len(trial), min(100, len(trial))
-    blocks = {"first": slice(0, block), "middle": slice((L - block) // 2, (L + block) // 2),
-              "last": slice(L - block, L)}
-    return {"requests": L, "same_probabilities": same, "chosen": predictor.model.chosen(),
+    return {"same_probabilities": same,
             **{path: {where: round(float(np.median(seconds[i, b])) * 1e3, 4)
-                      for where, b in blocks.items()}
+                      for where, b in _blocks(len(trial)).items()}
                for i, path in enumerate(("carried_ms", "recounted_ms"))}}
+
+
+def _blocks(n: int) -> dict[str, slice]:
+    """The first, middle and last 100 requests (all of them when fewer)."""
+    block = min(100, n)
+    return {"first": slice(0, block), "middle": slice((n - block) // 2, (n + block) // 2),
+            "last": slice(n - block, n)}
 
 
 def run_objects_scaling(config: ObjectsScalingConfig = ObjectsScalingConfig()) -> dict:
@@ -167,20 +194,24 @@ def markdown(results: dict) -> str:
     o = results.get("online")
     if o:
         lines += ["", f"The robot during a trial: fitted on the {c['lengths'][-1]}-request "
-                      f"corpus ({o['chosen']['smoothing']}, context {o['chosen']['context']}, "
-                      f"n-gram share {o['chosen']['ngram_weight']:g}), asked before each of "
-                      f"{o['requests']} requests of one more trial with the history so far; "
-                      f"median ms per request, both paths alternately in this run; same "
-                      f"probabilities on every request: {o['same_probabilities']}.", "",
-                  "| requests so far | predictor (state carried on) | model recounting the "
-                  "history | ratio |", "|---|---|---|---|"]
-        L, block = o["requests"], min(100, o["requests"])
-        spans = {"first": (0, block), "middle": ((L - block) // 2, (L + block) // 2),
-                 "last": (L - block, L)}
-        for where, (a, b) in spans.items():
-            carried, recounted = o["carried_ms"][where], o["recounted_ms"][where]
-            lines.append(f"| {a}-{b - 1} | {carried:.3f} | {recounted:.3f} | "
-                         f"{recounted / carried:.1f}x |")
+                      f"corpus, asked before each of {o['requests']} requests of one more trial "
+                      f"with the history so far; median ms per request, the predictor (its "
+                      f"trial state carried on) and the same model recounting the history, "
+                      f"alternately in this run.", "",
+                  "| model | requests so far | predictor | recounting | ratio | same "
+                  "probabilities |", "|---|---|---|---|---|---|"]
+        for name in ("chosen", "mixture"):
+            if name not in o:
+                continue
+            r, m = o[name], o[name]["model"]
+            label = (f"{'chosen on inner folds' if name == 'chosen' else 'mixture'}: "
+                     f"{m['smoothing']}, context {m['context']}, n-gram share "
+                     f"{m['ngram_weight']:g}")
+            for where, b in _blocks(o["requests"]).items():
+                carried, recounted = r["carried_ms"][where], r["recounted_ms"][where]
+                lines.append(f"| {label} | {b.start}-{b.stop - 1} | {carried:.3f} | "
+                             f"{recounted:.3f} | {recounted / carried:.1f}x | "
+                             f"{r['same_probabilities']} |")
     return "\n".join(lines) + "\n"
 
 

@@ -40,9 +40,16 @@ def test_the_report_has_a_row_per_length_with_each_methods_cost_and_scores():
 def test_the_robot_asked_during_a_trial_is_timed_against_recounting_with_the_same_answers():
     results = run_objects_scaling(replace(SMALL, methods=("robot",), online=250))
     online = results["online"]
-    assert online["requests"] == 250 and online["same_probabilities"] is True
-    assert set(online["carried_ms"]) == set(online["recounted_ms"]) == {"first", "middle", "last"}
-    assert all(v > 0 for v in online["carried_ms"].values())
+    assert online["requests"] == 250 and "chosen" in online
+    for name, timed in online.items():
+        if name == "requests":
+            continue
+        assert timed["same_probabilities"] is True
+        assert set(timed["carried_ms"]) == set(timed["recounted_ms"]) == {"first", "middle",
+                                                                          "last"}
+        assert all(v > 0 for v in timed["carried_ms"].values())
+    if online["chosen"]["model"]["feature_C"] is None:  # then the mixture is timed beside it
+        assert online["mixture"]["model"]["ngram_weight"] == 0.7
     assert "| 75-174 |" in markdown(results)  # the middle 100 of 250 requests
     with pytest.raises(ConfigError, match="online must be >= 0"):
         run_objects_scaling(replace(SMALL, online=-1))

@@ -27,7 +27,6 @@ from ttsnet.next_instrument.features import (
     FeatureModel,
     TrialState,
     trial_features,
-    trial_state,
 )
 from ttsnet.next_instrument.hmm import _MODEL_FILE as _HMM_FILE
 from ttsnet.next_instrument.hmm import InstrumentHMM
@@ -38,6 +37,7 @@ from ttsnet.next_instrument.sequences import (
     history_names,
     id_sequences,
     instrument_ids,
+    request_id_list,
     trigram_dataset,
 )
 from ttsnet.saved import field, invalid, read_json
@@ -170,13 +170,16 @@ class RobotModel:
               ) -> np.ndarray:
         """(V,) P(next id | ``history``: the trial's ids so far, or their state from
         :meth:`new_trial`); ``position``: requests so far in the trial."""
-        if not isinstance(history, TrialState):
-            history = trial_state(history, self.n_instruments, keep=self.ngram.window)
-        elif history.n_instruments != self.n_instruments or history.keep < self.ngram.window:
-            raise InputError(f"the trial state ({history.n_instruments} instruments, keeping "
-                             f"{history.keep} ids) is not one of this model's (new_trial: "
-                             f"{self.n_instruments} instruments, {self.ngram.window} ids)")
-        p = self.ngram.proba(history.recent_ids, self.config)
+        if isinstance(history, TrialState):
+            if history.n_instruments != self.n_instruments or history.keep < self.ngram.window:
+                raise InputError(f"the trial state ({history.n_instruments} instruments, keeping "
+                                 f"{history.keep} ids) is not one of this model's (new_trial: "
+                                 f"{self.n_instruments} instruments, {self.ngram.window} ids)")
+            recent = history.recent_ids
+        else:
+            history = request_id_list(history, self.n_instruments, "history ids")
+            recent = history[max(0, len(history) - self.ngram.window):]
+        p = self.ngram.proba(recent, self.config)
         if self.features is None or self.weight == 1.0:
             return p
         return self.weight * p + (1.0 - self.weight) * self.features.proba(history, position)
