@@ -4,7 +4,8 @@ Every policy drives ``ornurse/ScrubNurse-v0`` through ``env.step`` with ``act(ob
 Only :class:`OraclePolicy` reads ``info["oracle"]`` (the ground truth, for the lower bound); the
 others see the observation (the cue window, the recognised names ``obs["heard"]``, the open hand
 held out ``obs["hand_out"]``, the instruments handed so far, the arm's state) and the
-surgeon's refusals (``info["wrong_deliveries"]``: a refusal is seen and heard).
+surgeon's refusals (``info["refusals"]``, one per refused presentation: a refusal is seen and
+heard; a refused named kind was misheard, and :class:`Asker` asks again).
 
 Names come from the environment's recogniser, already delayed by its latency and only when the
 surgeon said one; every policy asks "which one?" (:class:`Asker`) when the surgeon holds a hand
@@ -36,7 +37,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
-from typing import Protocol, Sequence
+from typing import Mapping, Protocol, Sequence
 
 import numpy as np
 
@@ -101,7 +102,12 @@ class AskConfig:
 class Asker:
     """Names heard for the request being served, and when to ask "which one?".
 
-    ``update`` once per frame returns the kind id (1-based) newly recognised this frame, or 0.
+    ``update`` once per frame returns the kind id (1-based) newly recognised this frame, or 0,
+    and sets ``refused``: the surgeon refused a presented instrument since the last frame
+    (``info["refusals"]`` grew). A policy presents a named kind only once a name is heard, so
+    a refusal then means the name was misheard: it is forgotten and "which one?" is asked again
+    at once (else the arm would offer the refused kind until the wait ran out), and an answer
+    that names a kind refused for this request is misheard too and asked again.
     """
 
     def __init__(self, config: AskConfig = AskConfig()):
@@ -114,20 +120,33 @@ class Asker:
         self.count = 0
         self.name = 0  # kind id named for the current request (0: none yet)
         self.frame = 0
+        self.refused = False
+        self._refusals = 0
         self._hand = 0
         self._asked_at: int | None = None
+        self._misheard = False
+        self._refused_names: set[int] = set()  # kinds named, then refused, for this request
 
     def new_request(self) -> None:
         """The last request was served: what was said about it is over."""
-        self.name, self._hand, self._asked_at = 0, 0, None
+        self.name, self._hand, self._asked_at, self._misheard = 0, 0, None, False
+        self._refused_names = set()
 
-    def update(self, obs: dict) -> int:
+    def update(self, obs: dict, info: Mapping | None = None) -> int:
         self.frame += 1
+        refusals = int((info or {}).get("refusals", self._refusals))
+        self.refused, self._refusals = refusals > self._refusals, refusals
+        if self.refused and self.name:
+            self._refused_names.add(self.name)
+            self.name, self._misheard = 0, True
         kind, count = int(obs["heard"][0]), int(obs["heard"][1])
         self._hand = self._hand + 1 if int(obs.get("hand_out", 0)) else 0
         if count > self.count:
             self.count = count
-            self.name = kind
+            if kind in self._refused_names:  # it cannot be the request
+                self._misheard = True
+                return 0
+            self.name, self._misheard = kind, False
             return kind
         return 0
 
@@ -135,6 +154,9 @@ class Asker:
         """Ask now? (``now``: another cue says a request is on, the hand need not be out.)"""
         if self.name:
             return False
+        if self._misheard:  # the surgeon refused the named kind: ask again, and at once
+            self._misheard, self._asked_at = False, self.frame
+            return True
         if self._asked_at is not None and self.frame - self._asked_at < self._again:
             return False
         if now or self._hand >= max(self._hand_frames, 1):
@@ -259,7 +281,7 @@ class ReactivePolicy:
         if delivered > self._delivered:
             self._delivered = delivered
             self._asker.new_request()
-        self._asker.update(obs)
+        self._asker.update(obs, info)
         if self._asker.name:
             return pursue(obs, self._asker.name, len(self.instruments))
         if self._asker.should_ask():
@@ -336,7 +358,6 @@ class ProactivePolicy:
         self.predicted = ""
         self.degraded = False
         self._delivered = 0
-        self._refusals = 0
         self._new_request()
 
     def _new_request(self) -> None:
@@ -361,8 +382,9 @@ class ProactivePolicy:
         if not allowed.any():
             return 0, 0.0
         p = np.where(allowed, p, 0.0)
-        p = p / p.sum() if p.sum() > 0 else p
-        order = np.argsort(-p, kind="stable")
+        # every allowed kind at 0 (a one-hot model): uniform over them, never a masked one
+        p = p / p.sum() if p.sum() > 0 else allowed / allowed.sum()
+        order = np.argsort(np.where(allowed, -p, np.inf), kind="stable")
         kind = int(order[0])
         self.predicted = self.instruments[kind]
         if allowed.sum() > 1:
@@ -393,10 +415,7 @@ class ProactivePolicy:
         if delivered > self._delivered:  # a request was served: start afresh for the next one
             self._delivered = delivered
             self._new_request()
-        self._asker.update(obs)
-        refusals = int(info.get("wrong_deliveries", 0))
-        refused = refusals > self._refusals
-        self._refusals = refusals
+        self._asker.update(obs, info)
         if self._cues is not None:
             self._cues.observe(obs)
             self.degraded = self._cues.degraded
@@ -404,7 +423,7 @@ class ProactivePolicy:
         if self._asker.name:  # the spoken (or answered) name settles it
             self._target, self._presented = self._asker.name, True
             return drive(obs, self._target, k, True)
-        if refused and self._target:  # wrong guess: the next one
+        if self._asker.refused and self._target:  # wrong guess, or misheard: the next one
             self._excluded.add(self._target)
             self._target, self._presented = 0, False
         if self.what is not None and not self._target:
@@ -471,6 +490,10 @@ class ProactiveV0Policy:
 
     def __init__(self, turn, what, config: ProactiveV0Config = ProactiveV0Config(),
                  ask: AskConfig = AskConfig()):
+        if turn is None or what is None:
+            raise InputError(f"ProactiveV0Policy needs a turn predictor and a next-instrument "
+                             f"model, got turn={turn!r}, what={what!r} (ProactivePolicy takes "
+                             f"either alone)")
         self.turn, self.what, self.config = turn, what, config
         self._cues = _Cues(turn, _frames(config.sensor_timeout_s, config.rate_hz))
         self._asker = Asker(ask)
@@ -508,7 +531,7 @@ class ProactiveV0Policy:
             self._delivered = delivered
             self._asker.new_request()
             self._target, self._committed_at, self._prepared = 0, None, False
-        named = self._asker.update(obs)
+        named = self._asker.update(obs, info)
         self._cues.observe(obs)
         self.degraded = self._cues.degraded
         self.p_give = self._cues.p_give()

@@ -411,6 +411,7 @@ class ScrubNurseEnv(gym.Env):
         self.in_hand = None  # Item in the surgeon's hand
         self.delivered: list[str] = []
         self._ignored = None
+        self._refusals, self._refused_item = 0, None  # presentations refused; the last one
         self._warnings0 = 0
         self._cues = np.zeros(self.observation_space["cues"].shape, np.float32)
         self._dropout = np.ones(self.observation_space["dropout"].shape, np.int8)
@@ -493,9 +494,14 @@ class ScrubNurseEnv(gym.Env):
         """Hand the presented instrument over if the ready surgeon accepts it; refuse if wrong."""
         ctl, tl = self.controller, self._timeline
         item = ctl.presenting
+        if item is None:
+            self._refused_item = None  # the presentation is over: a new one may be refused
         if item is None or not tl.ready:
             return False
         if item.kind != tl.request.instrument:
+            if self._refused_item is not item:  # a refusal the policy sees, per presentation
+                self._refused_item = item
+                self._refusals += 1
             return tl.refuse()
         palm = self.data.site_xpos[self.room.surgeon.palm_site]
         handle = self.data.xpos[item.body] + self.data.xmat[item.body].reshape(3, 3) @ item.handle_in_body
@@ -615,6 +621,7 @@ class ScrubNurseEnv(gym.Env):
             "surgeon_idle_s": sum(q.idle_frames for q in tl.requests) / RATE_HZ,
             "robot_idle_s": sum(q.robot_idle_frames for q in tl.requests) / RATE_HZ,
             "wrong_deliveries": sum(q.wrong_deliveries for q in tl.requests),
+            "refusals": self._refusals,
             "requests_done": tl.current,
             "requests_total": len(tl.requests),
             "questions": sum(q.questions for q in tl.requests) + self.speech.stray_questions,

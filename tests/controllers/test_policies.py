@@ -164,9 +164,43 @@ def test_a_refusal_swaps_to_the_next_guess():
     policy = ProactivePolicy(None, what, ProactiveConfig(present_now=0.9, present_when=0.6))
     presenting = obs(target=3, held=3, phase="present")
     actions = run(policy, [obs(), presenting, presenting],
-                  [{"wrong_deliveries": 0}, {"wrong_deliveries": 0}, {"wrong_deliveries": 1}])
+                  [{"refusals": 0}, {"refusals": 0}, {"refusals": 1}])
     assert actions[0] == fetch(2)
     assert actions[2] == fetch(KINDS.index("needle"))  # the only other likely kind: sure now
+
+
+def test_a_second_wrong_guess_in_one_request_swaps_again():
+    what = FixedWhat({"retractor": 0.5, "needle": 0.3, "forceps": 0.2})
+    policy = ProactivePolicy(None, what, ProactiveConfig(present_now=0.1))
+    retractor, needle = (obs(target=k, held=k, phase="present") for k in (3, 6))
+    actions = run(policy, [obs(), retractor, retractor, needle, needle],
+                  [{"refusals": r} for r in (0, 0, 1, 1, 2)])
+    assert actions[2] == fetch(KINDS.index("needle"))
+    assert actions[3] == NOOP  # on its way: the needle is being presented
+    assert actions[4] == fetch(KINDS.index("forceps"))  # the env counts a wrong delivery once
+
+
+@pytest.mark.parametrize("make", [ReactivePolicy,
+                                  lambda: ProactivePolicy(None, FixedWhat({"needle": 0.9})),
+                                  lambda: ProactiveV0Policy(ScriptedTurn([0.0]),
+                                                            FixedWhat({"needle": 0.9}))])
+def test_a_refused_named_kind_was_misheard_so_the_nurse_asks_again_and_trusts_no_repeat(make):
+    policy = make()
+    scissors, hemostat = KINDS.index("scissors") + 1, KINDS.index("hemostat") + 1
+    presenting = obs(heard=(hemostat, 1), target=hemostat, held=hemostat, phase="present",
+                     hand_out=1)
+    frames = [(obs(heard=(hemostat, 1), hand_out=1), {"refusals": 0}),
+              (presenting, {"refusals": 1}),  # the surgeon shook her head: not the hemostat
+              (obs(heard=(hemostat, 2), target=hemostat, held=hemostat, phase="present",
+                   hand_out=1), {"refusals": 1}),  # the answer misheard the same way
+              (obs(heard=(scissors, 3), target=hemostat, held=hemostat, phase="present",
+                   hand_out=1), {"refusals": 1})]
+    policy.reset(KINDS, 4)
+    actions = [policy.act(o, i) for o, i in frames]
+    assert actions[0] == fetch(hemostat - 1)
+    assert actions[1] == ASK  # at once, not after AskConfig.again_s
+    assert actions[2] == ASK  # the repeated wrong name is not trusted: asked again
+    assert actions[3] == fetch(scissors - 1)
 
 
 def test_ttsnet_is_only_asked_while_its_answer_can_change_what_the_arm_does():
@@ -175,6 +209,16 @@ def test_ttsnet_is_only_asked_while_its_answer_can_change_what_the_arm_does():
     policy = ProactivePolicy(turn, what, ProactiveConfig(present_now=0.9))
     run(policy, [obs()] * 10)
     assert turn.asked == 0 and len(turn.frames) == 10  # fed every frame, never classified
+
+
+def test_a_one_hot_model_never_makes_a_kind_the_tray_has_run_out_of_the_guess():
+    class OneHot(FixedWhat):
+        def probability_vector(self, history):
+            return np.eye(len(KINDS))[0]  # the scalpel, certainly
+
+    policy = ProactivePolicy(None, OneHot({}), ProactiveConfig(present_now=0.9))
+    action = run(policy, [obs(tray=[0, 1, 0, 1, 1, 1])])[0]
+    assert action == stage(1, K) and policy.predicted == "forceps"  # the first kind left
 
 
 def test_a_kind_the_tray_has_run_out_of_is_never_guessed():
@@ -257,6 +301,8 @@ def test_oracle_stages_the_next_request_and_presents_lead_seconds_before_it():
 
 
 @pytest.mark.parametrize("make,message", [
+    (lambda: ProactiveV0Policy(None, FixedWhat({})), "needs a turn predictor and a next-"),
+    (lambda: ProactiveV0Policy(ScriptedTurn([0.0]), None), "needs a turn predictor and a next-"),
     (lambda: ProactiveConfig(present_now=1.5), "present_now"),
     (lambda: ProactiveConfig(confirm_frames=0), "confirm_frames"),
     (lambda: ProactiveV0Config(threshold=0.3, prepare_threshold=0.5), "prepare_threshold <= threshold"),
@@ -299,3 +345,21 @@ def test_the_policy_history_holds_the_whole_trial_also_for_repeated_instruments(
     assert names == ["scalpel", "hemostat", "hemostat", "hemostat", "needle"]
     with pytest.raises(ValueError, match="skipped a delivery"):
         history.update({"delivered": np.array([7, 0, 0]), "last_delivered": np.array([3, 3, 3])}, kinds)
+
+
+def test_a_nurse_whose_recogniser_mishears_half_the_names_still_serves_every_request():
+    from or_env.env import EnvConfig, ScrubNurseEnv
+    from or_env.speech import SpeechConfig
+
+    env = ScrubNurseEnv(config=EnvConfig(speech=SpeechConfig(confusion_rate=0.5)))
+    policy = ReactivePolicy()
+    obs, info = env.reset(seed=3, options={"subject": "S01", "trial": 1})
+    policy.reset(env.instruments, env.channels)
+    terminated = truncated = False
+    while not (terminated or truncated):  # a misheard name used to hold the arm until the 60 s
+        obs, _, terminated, truncated, info = env.step(policy.act(obs, info))
+    env.close()
+    assert terminated and not truncated
+    assert info["requests_done"] == info["requests_total"] == 15
+    # the env counts a wrong delivery once per request, a refusal per presentation
+    assert info["refusals"] > info["wrong_deliveries"] > 0
