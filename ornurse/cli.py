@@ -59,6 +59,10 @@ def main(argv: list[str] | None = None) -> int:
     except (OrnurseError, InvalidParameterError) as exc:  # user errors: one line, no traceback
         print(f"{prog} {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # the reader went away (| head): stop quietly, as cat does
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # Python's flush at exit would raise again
+        return 141  # 128 + SIGPIPE
 
 
 if __name__ == "__main__":

@@ -240,6 +240,10 @@ def _check_meta(rate_hz, channels, instruments, where: str) -> None:
             if not isinstance(v, str) or not v.strip() or any(c in v for c in _FORBIDDEN_ID_CHARS):
                 raise CorpusError(f"{where}: field '{name}': {v!r} is not a valid name "
                                  "(non-empty string without comma, quote or newline)")
+            if name == "channels" and v != v.strip():  # signals.csv's header names are stripped
+                raise CorpusError(f"{where}: field 'channels': {v!r} is not a valid name "
+                                 "(no whitespace at either end: signals.csv's header is read "
+                                 "stripped)")
         dup = [v for v, n in Counter(values).items() if n > 1]
         if dup:
             raise CorpusError(f"{where}: field '{name}': duplicate name {dup[0]!r}")
@@ -341,9 +345,10 @@ def _read_events(path: Path, instruments: list[str]) -> tuple[list[Event], list[
             raise CorpusError(f"{fname}: line 1: missing column '{col}' "
                              f"(expected header {','.join(EVENT_COLUMNS)})")
     extra = [h for h in header if h not in EVENT_COLUMNS]
-    if extra or len(header) != len(EVENT_COLUMNS):
-        raise CorpusError(f"{fname}: line 1: unexpected or repeated column "
-                         f"{(extra or header)[0]!r} (expected header {','.join(EVENT_COLUMNS)})")
+    repeated = [h for h, n in Counter(header).items() if n > 1]
+    if extra or repeated:
+        what = f"unexpected column {extra[0]!r}" if extra else f"repeated column {repeated[0]!r}"
+        raise CorpusError(f"{fname}: line 1: {what} (expected header {','.join(EVENT_COLUMNS)})")
     col = {name: header.index(name) for name in EVENT_COLUMNS}
     events, lines = [], []
     for lineno, row in enumerate(rows[1:], start=2):
@@ -382,6 +387,9 @@ def _diagnose_numbers(fname: Path, lines: list[str], names: list[str]) -> None:
             if value == "":
                 continue
             try:
+                # the fast parser reads ASCII numbers only; Python's float also takes 1_000, ١٢
+                if not value.isascii() or "_" in value:
+                    raise ValueError
                 float(value)
             except ValueError:
                 raise CorpusError(f"{fname}: line {i + 2}: field '{names[j]}': expected a number, "

@@ -95,6 +95,19 @@ def writable_file(text: str) -> Path:
     return path
 
 
+def figure_file(text: str) -> Path:
+    """A :func:`writable_file` whose suffix names an image format matplotlib writes (.png, .pdf,
+    .svg, ...): an unknown one failed in ``savefig`` after the work."""
+    path = writable_file(text)
+    from matplotlib.figure import Figure
+
+    formats = Figure().canvas.get_supported_filetypes()
+    if path.suffix[1:].lower() not in formats:
+        raise argparse.ArgumentTypeError(f"{path}: expected an image file ending in one of "
+                                         f"{', '.join('.' + f for f in sorted(formats))}")
+    return path
+
+
 def help_text(doc: str | None) -> str:
     """A module docstring as plain terminal text (reST double backticks dropped)."""
     return (doc or "").replace("``", "").strip()

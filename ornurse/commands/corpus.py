@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 from ttsnet.corpus import EVENTS_FILE, META_FILE, SIGNALS_FILE, load_corpus, save_corpus
-from ornurse.commands import positive_int, writable_dir, writable_file
+from ornurse.commands import figure_file, positive_int, writable_dir
 from ttsnet.errors import InputError
 
 
@@ -42,13 +42,13 @@ def register(subparsers) -> None:
     plot.add_argument("dir", type=Path, metavar="DIR")
     plot.add_argument("--subject", required=True)
     plot.add_argument("--trial", type=int, required=True)
-    plot.add_argument("--out", type=writable_file, required=True, metavar="FILE.png")
+    plot.add_argument("--out", type=figure_file, required=True, metavar="FILE.png")
     plot.set_defaults(func=_plot)
 
     features = sub.add_parser("features", help="rank the filter-bank features by chi-square "
                                                "(the paper's Table 2)")
     features.add_argument("dir", type=Path, metavar="DIR")
-    features.add_argument("--m", type=int, default=10, help="rows to print (default 10)")
+    features.add_argument("--m", type=positive_int, default=10, help="rows to print (default 10)")
     features.set_defaults(func=_features)
 
 

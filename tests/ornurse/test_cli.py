@@ -186,6 +186,9 @@ def test_the_cli_chooses_egl_before_its_commands_import_mujoco_so_a_headless_ren
     (["bench", "streaming", "--hours", "nan"], "argument --hours: expected a number > 0"),
     (["bench", "objects_scaling", "--concentration", "0"], "expected a number > 0"),
     (["bench", "objects_scaling", "--online", "-1"], "expected a number >= 0"),
+    (["corpus", "features", "data", "--m", "0"], "argument --m: expected an integer >= 1"),
+    (["corpus", "plot", "data", "--subject", "S01", "--trial", "1", "--out", "trial.txt"],
+     "argument --out: trial.txt: expected an image file ending in one of"),
     (["bench", "figures", "--folds", "-1"], "expected a number >= 0"),
     (["bench", "efficiency", "--max-requests", "-1"], "expected an integer >= 1"),
     (["demo", "--requests", "0"], "expected an integer >= 1")])
@@ -203,3 +206,16 @@ def test_an_option_that_quick_sets_given_beside_it_is_an_error_not_ignored(argv,
                                                                               capsys):
     assert main(argv + ["--out", str(tmp_path)]) == 2
     assert "and --quick: --quick sets" in capsys.readouterr().err
+
+
+def test_a_reader_that_goes_away_mid_output_ends_the_command_quietly(tmp_path):
+    import subprocess
+    import sys
+
+    script = ("import sys\nfrom ornurse.cli import main\n"
+              "from ornurse.commands import corpus\n"
+              "corpus._features = lambda args: [print('row', k) for k in range(10**6)] and 0\n"
+              "sys.exit(main(['corpus', 'features', 'data']))")
+    run = subprocess.run(f"{sys.executable} -c \"{script}\" | head -1", shell=True,
+                         capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert run.stdout == "row 0\n" and "Traceback" not in run.stderr, run.stderr

@@ -235,6 +235,21 @@ def test_missing_meta_field_is_named(tmp_path):
         load_corpus(d)
 
 
+def test_a_repeated_events_column_is_named(tmp_path):
+    d = write(tmp_path)
+    ls = lines_of(d / "events.csv")
+    put(d / "events.csv", [r + ",keep" if i else r + ",label" for i, r in enumerate(ls)])
+    assert "repeated column 'label'" in assert_error(d, "events.csv", 1)
+
+
+def test_a_channel_name_with_whitespace_at_an_end_is_refused_as_the_csv_header_strips_it(
+        tmp_path):
+    corpus = small_corpus(channels=[" a.x", "b.y", "c.z"])  # saved, it could not be loaded
+    with pytest.raises(ValueError, match="field 'channels': ' a.x' is not a valid name"):
+        save_corpus(corpus, tmp_path / "c")
+    assert not (tmp_path / "c").exists()
+
+
 def test_missing_events_column(tmp_path):
     d = write(tmp_path)
     ls = lines_of(d / "events.csv")
@@ -410,6 +425,13 @@ def test_save_rejects_an_inconsistent_corpus():
 # ----------------------------------------------------------------------------- bad files, generated
 not_a_number = st.text(alphabet=string.ascii_letters + "#$%:;", min_size=1, max_size=5).filter(
     lambda s: s.lower() not in {"nan", "inf", "infinity"})
+
+
+@pytest.mark.parametrize("token", ["1_000", "\u0661\u0662", "\uff11\uff12"])
+def test_a_number_only_python_reads_is_named_as_the_fast_parser_refuses_it(tmp_path, token):
+    d = write(tmp_path)
+    set_fields(d / "signals.csv", 3, {4: token})  # 1_000, Arabic-Indic and full-width digits
+    assert repr(token) in assert_error(d, "signals.csv", 4, "b.y")
 
 
 @settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
