@@ -60,12 +60,12 @@ class IKConfig:
 
 
 def _check_pose(position, rotation) -> tuple[np.ndarray, np.ndarray]:
-    p = np.asarray(position, dtype=float)
-    r = np.asarray(rotation, dtype=float)
-    if p.shape != (3,) or not np.all(np.isfinite(p)):
+    p, r = finite_array(position, (3,)), finite_array(rotation, (3, 3))
+    if p is None:
         raise InputError(f"IK target position must be 3 finite numbers (m), got {position!r}")
-    if r.shape != (3, 3) or not np.all(np.isfinite(r)):
-        raise InputError(f"IK target rotation must be a finite 3x3 matrix, got shape {r.shape}")
+    if r is None:
+        raise InputError(f"IK target rotation must be a finite 3x3 matrix of numbers, got "
+                         f"{rotation!r}")
     if np.abs(r.T @ r - np.eye(3)).max() > 1e-6 or np.linalg.det(r) < 0:
         raise InputError("IK target rotation must be a proper rotation matrix (orthonormal, det 1)")
     return p, r
@@ -138,16 +138,19 @@ class ArmIK:
         reaches the tolerances. Seeds outside the margin-shrunk limits are clipped into them.
         """
         p, r = _check_pose(position, rotation)
+        cfg = self.config
         self._task.set_target(mink.SE3.from_rotation_and_translation(mink.SO3.from_matrix(r), p))
+        closest = (np.inf, np.inf, np.inf)  # (miss in tolerances, position, rotation residual)
         for start in (seed, *fallbacks):
             q, pos_err, rot_err = self._descend(np.clip(self._check_q(start, "seed"), self.low,
                                                         self.high))
-            if pos_err <= self.config.position_tolerance \
-                    and rot_err <= self.config.orientation_tolerance:
+            if pos_err <= cfg.position_tolerance and rot_err <= cfg.orientation_tolerance:
                 return q
-        cfg = self.config
+            miss = max(pos_err / cfg.position_tolerance, rot_err / cfg.orientation_tolerance)
+            closest = min(closest, (miss, pos_err, rot_err))
+        _, pos_err, rot_err = closest
         raise UnreachableTargetError(
-            f"IK cannot reach tool position {np.round(p, 4).tolist()} m: residual "
+            f"IK cannot reach tool position {np.round(p, 4).tolist()} m: closest residual "
             f"{pos_err * 1000:.1f} mm / {np.degrees(rot_err):.2f} deg after "
             f"{cfg.max_iterations} iterations from {1 + len(fallbacks)} start(s) (tolerance "
             f"{cfg.position_tolerance * 1000:.1f} mm / {np.degrees(cfg.orientation_tolerance):.2f}"
@@ -158,15 +161,16 @@ class ArmIK:
         conf = self._configuration
         conf.update(q0)
         err = self._task.compute_error(conf)
+        self.last_iterations = cfg.max_iterations  # steps taken by the last descent
         for i in range(cfg.max_iterations):
             if np.linalg.norm(err[:3]) <= cfg.position_tolerance \
                     and np.linalg.norm(err[3:]) <= cfg.orientation_tolerance:
+                self.last_iterations = i
                 break
             vel = mink.solve_ik(conf, [self._task], cfg.dt, cfg.solver, damping=cfg.damping,
                                 limits=self._limits)
             conf.integrate_inplace(vel, cfg.dt)
             err = self._task.compute_error(conf)
-        self.last_iterations = i
         q = np.clip(conf.q.copy(), self.low, self.high)
         conf.update(q)
         err = self._task.compute_error(conf)

@@ -207,6 +207,25 @@ def test_ik_raises_a_clear_error_for_an_unreachable_target(rig):
         rig.ik.solve([0.6, -0.2, 1.3], np.ones((3, 3)), rig.ctl.home_q)
     with pytest.raises(ValueError, match="position"):
         rig.ik.solve([0.6, np.nan, 1.3], DOWN, rig.ctl.home_q)
+    for position, rotation in (("abc", DOWN), ([0.6, -0.2, 1.3], "abc"),
+                               ([0.6, -0.2, 1.3], [[1, 0], [0, 1]])):
+        with pytest.raises(InputError, match="IK target"):  # not numpy's own ValueError
+            rig.ik.solve(position, rotation, rig.ctl.home_q)
+
+
+def test_an_unreachable_target_reports_the_closest_miss_of_all_starts():
+    ik = ArmIK(load_arm(), "tcp")
+    q0 = np.array([0, -1.2, 1.5, -1.9, -1.57, 0.0])
+    edge = q0.copy()
+    edge[2] = np.pi - 0.02  # inside the 0.05 rad joint margin: reached only to a few mm
+    position, rotation = ik.forward(edge)
+    messages = []
+    for fallbacks in ((), (ik.high,)):  # a far start misses by more: the closer miss is kept
+        with pytest.raises(UnreachableTargetError) as info:
+            ik.solve(position, rotation, q0, fallbacks=fallbacks)
+        messages.append(str(info.value).split("closest residual ")[1].split(" after")[0])
+    assert messages[0] == messages[1]
+    assert ik.last_iterations == ik.config.max_iterations  # the steps of a descent that missed
 
 
 def test_ik_settings_that_would_fail_at_the_first_solve_are_config_errors_naming_the_field():
