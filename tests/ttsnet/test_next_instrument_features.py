@@ -87,6 +87,12 @@ def test_a_trial_state_pushed_one_request_at_a_time_writes_the_rows_of_trial_fea
     assert state.length == len(ids) and state.recent_ids == [1, 4, 2]
     assert trial_state(ids, 4, keep=5).recent_ids == [1, 1, 1, 4, 2]
     assert TrialState(4, keep=5).recent_ids == []
+    state.push(np.int64(3))  # a numpy integer is an id too
+    assert state.recent_ids == [4, 2, 3]
+    for bad in (0, 5, 2.5, "1", True):
+        with pytest.raises(InputError, match="expected an instrument id in 1..4"):
+            state.push(bad)
+    assert state.length == len(ids) + 1  # a refused id changed nothing
 
 
 def test_the_first_row_of_a_trial_sees_only_the_start_of_the_trial():

@@ -74,7 +74,12 @@ class TrialState:
         return self._recent[self.keep - min(self.length, self.keep):]
 
     def push(self, instrument: int) -> None:
-        """Add one request (id 1..V, a Python int: the caller has checked it)."""
+        """Add one request (instrument id 1..V)."""
+        if type(instrument) is not int or not 1 <= instrument <= self.n_instruments:
+            if not is_int(instrument, 1, self.n_instruments):
+                raise InputError(f"TrialState.push: expected an instrument id in "
+                                 f"1..{self.n_instruments}, got {instrument!r}")
+            instrument = int(instrument)
         self.cache[self.last, instrument - 1] += 1
         self.run = self.run + 1 if instrument == self.last else 1
         self.counts[instrument - 1] += 1
@@ -82,9 +87,8 @@ class TrialState:
         self._recent = self._recent[1:] + [instrument]
         self.length += 1
 
-    def write(self, row: np.ndarray, position: int | None = None) -> None:
-        """Fill ``row`` (zeros, (d,)) with the features of the next request; ``position``
-        (requests so far) overrides :attr:`length` when the state holds only the latest."""
+    def _write(self, row: np.ndarray, position: int | None = None) -> None:
+        """Fill ``row`` (zeros, (d,)) with the features of the next request."""
         V, recent = self.n_instruments, self._recent
         o_count, count_index = self._offsets
         for k in range(RECENT):
@@ -98,9 +102,10 @@ class TrialState:
         row[o_pos + 2:] = np.minimum(self.cache[self.last], CACHE_CAP) / CACHE_CAP
 
     def row(self, position: int | None = None) -> np.ndarray:
-        """(1, d): the features of the next request (as :meth:`write`)."""
+        """(1, d): the features of the next request; ``position`` (requests so far) overrides
+        :attr:`length` when the state holds only the latest."""
         out = np.zeros((1, n_features(self.n_instruments)))
-        self.write(out[0], position)
+        self._write(out[0], position)
         return out
 
 
@@ -113,10 +118,10 @@ def trial_features(ids: Sequence[int], n_instruments: int, position: int | None 
     out = np.zeros((len(ids) + bool(final), n_features(n_instruments)))
     state = TrialState(n_instruments)
     for t, instrument in enumerate(ids):
-        state.write(out[t])
+        state._write(out[t])
         state.push(instrument)
     if final:
-        state.write(out[-1], position)
+        state._write(out[-1], position)
     return out
 
 
