@@ -430,7 +430,8 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         """(n_events,) score of ``classes_[1]`` from the first ``tau`` of each event, as in
         scikit-learn: the give score of :meth:`decision_at`, negated when ``classes_[1]`` is
         keep (labels ``"give"`` / ``"keep"``)."""
-        return positive_score(self.classes_, self.decision_at(X, [tau], mode)[float(tau)])
+        score = self.decision_at(X, [tau], mode)[float(tau)]  # checks the fit first
+        return positive_score(self.classes_, score)
 
     def _has_probabilities(self) -> bool:
         if self.head != "paper":

@@ -357,9 +357,13 @@ class CausalPreprocessor:
     def step(self, frame) -> np.ndarray:
         """Preprocess one (M,) frame (NaN = dropout); returns the (M,) preprocessed frame."""
         try:
-            x = np.asarray(frame, dtype=np.float64)
+            x = np.asarray(frame)
+            complex_frame = x.dtype.kind == "c"  # a float cast would drop the imaginary part
+            x = x.astype(np.float64, copy=False)
         except (TypeError, ValueError) as error:
             raise InputError(f"CausalPreprocessor.step: expected a frame of numbers, {error}") from None
+        if complex_frame:
+            raise InputError("CausalPreprocessor.step: complex values are not supported")
         if x.shape != (self.n_features,):
             raise InputError(f"CausalPreprocessor.step: expected a ({self.n_features},) frame, "
                              f"got shape {x.shape}")

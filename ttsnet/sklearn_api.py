@@ -13,6 +13,8 @@ Two kinds of input:
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from sklearn.utils import Tags
 from sklearn.utils.validation import check_array, validate_data
@@ -84,6 +86,11 @@ def encode_labels(y, n_events: int) -> tuple[np.ndarray, np.ndarray]:
     y = np.asarray(y)
     if y.shape != (n_events,):
         raise InputError(f"y must hold one label per event ({n_events}), got shape {y.shape}")
+    missing = [i for i, v in enumerate(y.tolist())
+               if v is None or (isinstance(v, float) and math.isnan(v))]
+    if missing:  # np.unique would count NaN as a class of its own
+        raise InputError(f"y contains a missing label (None or NaN) at event {missing[0]}: every "
+                         f"event needs its label")
     try:
         classes = np.unique(y)
     except TypeError as error:  # e.g. None beside strings: no order

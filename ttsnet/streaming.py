@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
+from sklearn.utils.validation import check_is_fitted
 
 from ttsnet.checks import is_int
 from ttsnet.corpus import Corpus, Event
@@ -66,6 +67,7 @@ class StreamingPredictor:
     def __init__(self, model: TTSNetClassifier, preprocessor: CausalPreprocessor,
                  config: StreamingConfig = StreamingConfig(),
                  channels: Sequence[str] | None = None):
+        check_is_fitted(model, "classifier_")  # before any fitted attribute is read
         self.model = model
         self.preprocessor = preprocessor
         self.config = config

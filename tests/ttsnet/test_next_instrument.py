@@ -323,6 +323,15 @@ def test_an_hmm_fitted_on_bool_labels_saves_and_loads(tmp_path):
     assert loaded.classes_.tolist() == [False, True]
     assert np.array_equal(loaded.predict(X), model.predict(X))
 
+
+def test_an_hmm_fitted_with_a_random_state_object_says_why_it_cannot_be_saved(tmp_path):
+    rng = np.random.default_rng(0)
+    X, y = rng.integers(0, 4, size=(40, 3)), rng.integers(1, 3, size=40)
+    model = InstrumentHMM(random_state=np.random.RandomState(0), n_restarts=1, n_iter=5).fit(X, y)
+    with pytest.raises(InputError, match="parameter random_state=RandomState.* cannot be saved"):
+        model.save(tmp_path / "hmm")
+    assert not (tmp_path / "hmm").exists()
+
 def test_clone_copies_parameters_and_an_unfitted_model_refuses_to_predict():
     model = InstrumentHMM(n_symbols=7, n_states=3, random_state=4)
     copy = clone(model)

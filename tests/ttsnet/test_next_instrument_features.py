@@ -304,3 +304,17 @@ def test_a_trial_state_of_another_model_is_an_input_error():
             robot.proba(state)
     with pytest.raises(InputError, match="knows 3 instruments"):
         robot.features.proba(TrialState(3))
+
+
+def test_a_history_holding_something_other_than_names_is_refused_whatever_came_before():
+    predictor = NextInstrumentPredictor(_mixed_robot(), TOOLS)
+    for before in ([], ["scalpel"]):
+        if before:
+            predictor.probability_vector(before)
+        with pytest.raises(InputError, match="unknown instrument"):
+            predictor.probability_vector([np.array(["scalpel"])])
+        with pytest.raises(InputError, match="unknown instrument"):
+            predictor.probability_vector(np.array([["scalpel", "forceps"]]))
+    names = np.array(["scalpel", "forceps"])  # numpy strings are names
+    np.testing.assert_array_equal(predictor.probability_vector(names),
+                                  predictor.model.proba([1, 2]))

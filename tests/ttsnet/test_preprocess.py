@@ -212,6 +212,8 @@ def test_streaming_step_rejects_a_frame_of_the_wrong_size():
     stream = CausalPreprocessor(make_preprocessor().fit(_recordings(0)))
     with pytest.raises(ValueError, match=r"expected a \(4,\) frame"):
         stream.step(np.zeros(5))
+    with pytest.raises(ValueError, match="complex values are not supported"):
+        stream.step(np.full(4, 1 + 5j))  # a float cast dropped the imaginary part with a warning
 
 
 @pytest.mark.parametrize("mode", ["global", "causal"])

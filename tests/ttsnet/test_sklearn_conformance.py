@@ -89,10 +89,35 @@ def _events(n=12, seed=0):
 
 
 @pytest.mark.parametrize("estimator", _classifiers(), ids=lambda e: type(e).__name__)
-def test_event_classifiers_raise_not_fitted_before_fit(estimator):
+@pytest.mark.parametrize("method", ["predict", "decision_function"])
+def test_event_classifiers_raise_not_fitted_before_fit(estimator, method):
     X, _ = _events()
-    with pytest.raises(NotFittedError):
-        estimator.predict(X)
+    with pytest.raises(NotFittedError):  # decision_function read classes_ first: AttributeError
+        getattr(estimator, method)(X)
+
+
+@pytest.mark.parametrize("estimator", _classifiers(), ids=lambda e: type(e).__name__)
+@pytest.mark.parametrize("label", [np.nan, None])
+def test_a_missing_label_is_an_input_error_not_a_class(estimator, label, fitted_ttsnet):
+    X, y = _events()
+    if isinstance(estimator, SNNPNGClassifier):
+        estimator.set_params(snn_model=fitted_ttsnet)
+    y = y.astype(object if label is None else float)
+    y[3] = label
+    with pytest.raises(ValueError, match="missing label .* at event 3"):
+        estimator.fit(X, y)
+
+
+@pytest.mark.parametrize("estimator", _classifiers(), ids=lambda e: type(e).__name__)
+@pytest.mark.parametrize("tau", [None, "0.5", 0.0, 1.5])
+def test_a_fitted_classifier_refuses_a_tau_that_is_not_a_fraction_in_0_1(estimator, tau,
+                                                                         fitted_ttsnet):
+    X, y = _events()
+    if isinstance(estimator, SNNPNGClassifier):
+        estimator.set_params(snn_model=fitted_ttsnet)
+    estimator.fit(X, y)
+    with pytest.raises(ValueError, match="tau must lie in"):  # "0.5" was read as 0.5
+        estimator.predict(X, tau=tau)
 
 
 @pytest.fixture(scope="module")

@@ -58,6 +58,15 @@ def test_nan_frames_and_a_stopped_sensor_give_finite_probabilities(predictor, co
     assert np.all(np.isfinite(predictor.run(signals)))
 
 
+def test_a_streaming_predictor_of_an_unfitted_model_is_not_fitted_error(predictor):
+    from sklearn.exceptions import NotFittedError
+
+    from ttsnet.model import TTSNetClassifier
+
+    with pytest.raises(NotFittedError):  # it read n_features_in_ first: AttributeError
+        type(predictor)(TTSNetClassifier(), predictor.preprocessor)
+
+
 def test_a_frame_from_another_channel_layout_is_a_clear_error(predictor):
     predictor.reset()
     with pytest.raises(ValueError, match=r"expected a \(50,\) frame"):

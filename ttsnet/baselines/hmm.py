@@ -252,7 +252,8 @@ class HMMTurnClassifier(ClassifierMixin, BaseEstimator):
     def decision_function(self, X: Sequence[np.ndarray], tau: float = 1.0) -> np.ndarray:
         """Score of ``classes_[1]`` from the first ``tau`` of each event: the give score of
         :meth:`scores_at`, negated when ``classes_[1]`` is keep (labels "give" / "keep")."""
-        return positive_score(self.classes_, self.scores_at(X, tau))
+        score = self.scores_at(X, tau)  # checks the fit first
+        return positive_score(self.classes_, score)
 
     def predict_at(self, events: Sequence[np.ndarray], tau: float) -> np.ndarray:
         """The evaluation protocol's entry point: :meth:`predict` on the first ``tau``."""

@@ -19,6 +19,6 @@ __all__ = ["check_events", "observed_prefixes"]
 
 def observed_prefixes(events: Sequence[np.ndarray], tau: float) -> list[np.ndarray]:
     """The first ``ceil(tau L)`` frames (at least one) of each event; ``tau`` in (0, 1]."""
+    prefix_length(1, tau)  # validates tau before any work (float() took "0.5" and None)
     tau = float(tau)
-    prefix_length(1, tau)  # validates tau before any work
     return [x[: prefix_length(x.shape[0], tau)] for x in events]

@@ -167,7 +167,8 @@ class IshiiClassifier(ClassifierMixin, BaseEstimator):
     def decision_function(self, X: Sequence[np.ndarray], tau: float = 1.0) -> np.ndarray:
         """Score of ``classes_[1]`` from the first ``tau`` of each event: the SVM's give
         decision value, negated when ``classes_[1]`` is keep (labels "give" / "keep")."""
-        return positive_score(self.classes_, self.scores_at(X, tau))
+        score = self.scores_at(X, tau)  # checks the fit first
+        return positive_score(self.classes_, score)
 
     def predict_at(self, events: Sequence[np.ndarray], tau: float) -> np.ndarray:
         """The evaluation protocol's entry point: :meth:`predict` on the first ``tau``."""
@@ -175,6 +176,7 @@ class IshiiClassifier(ClassifierMixin, BaseEstimator):
 
     def scores_at(self, events: Sequence[np.ndarray], tau: float) -> np.ndarray:
         """Give score for the ROC AUC: the SVM's decision value."""
+        check_is_fitted(self, "svm_")
         return self.svm_.decision_function(self.scaler_.transform(self.features(events, tau)))
 
     def _features(self, X: list[np.ndarray]) -> np.ndarray:

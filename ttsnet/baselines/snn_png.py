@@ -369,9 +369,9 @@ class SNNPNGClassifier(ClassifierMixin, BaseEstimator):
 
     def _sequences(self, X: list[np.ndarray], taus: Sequence[float]) -> list[list[GroupSequences]]:
         """Group sequences per tau and network (a list over taus of a list over networks)."""
-        taus = [float(t) for t in taus]
         for tau in taus:
-            prefix_length(1, tau)
+            prefix_length(1, tau)  # before float(): it takes "0.5" and fails on None
+        taus = [float(t) for t in taus]
         if self.partial_mode == "continue":
             responses = [self.snn_model.responses(X, tau, "continue") for tau in taus]
         else:  # the prefix window of one full simulation; t_end at tau = 1 is 5 L ms

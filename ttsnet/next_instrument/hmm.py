@@ -310,10 +310,17 @@ class InstrumentHMM(ClassifierMixin, BaseEstimator):
     def save(self, directory: str | Path) -> Path:
         """Write the fitted model as ``instrument_hmm.json`` + ``instrument_hmm.npz``."""
         check_is_fitted(self, "hmms_")
+        params = {k: (int(v) if isinstance(v, np.integer) else v)
+                  for k, v in self.get_params().items()}
+        for k, v in params.items():
+            try:
+                json.dumps(v)
+            except TypeError:  # a RandomState fits, but a file cannot hold it
+                raise InputError(f"InstrumentHMM.save: parameter {k}={v!r} cannot be saved; "
+                                 f"give an integer seed or None") from None
         directory = Path(directory)
         directory.mkdir(parents=True, exist_ok=True)
-        meta = {"params": {k: (int(v) if isinstance(v, np.integer) else v)
-                           for k, v in self.get_params().items()},
+        meta = {"params": params,
                 "classes": self.classes_.tolist(), "class_counts": self.class_counts_.tolist(),
                 "n_symbols": self.n_symbols_, "n_features_in": self.n_features_in_,
                 "converged": self.converged_.tolist(),

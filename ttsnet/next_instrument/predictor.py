@@ -350,7 +350,9 @@ class NextInstrumentPredictor:
         is counted from the start."""
         names = history_names(handed_so_far)
         seen, state = self._last_trial
-        if state is None or len(names) < len(seen) or names[:len(seen)] != seen:
+        # only names compare with the last history's: an array equals a name elementwise
+        strings = all(issubclass(kind, str) for kind in set(map(type, names)))
+        if state is None or not strings or len(names) < len(seen) or names[:len(seen)] != seen:
             seen, state = [], self.model.new_trial()
         for instrument in history_ids(names[len(seen):], self.instruments):  # checked first
             state.push(instrument)
