@@ -496,7 +496,8 @@ class ScrubNurseEnv(gym.Env):
         item = ctl.presenting
         if item is None:
             self._refused_item = None  # the presentation is over: a new one may be refused
-        if item is None or not tl.ready:
+            return False
+        if not tl.ready:
             return False
         if item.kind != tl.request.instrument:
             if self._refused_item is not item:  # a refusal the policy sees, per presentation

@@ -23,11 +23,7 @@ from ttsnet.checks import is_int, is_real
 from ttsnet.corpus import Corpus
 from ttsnet.errors import InputError
 from ttsnet.loso import run_folds
-from ttsnet.next_instrument.features import (
-    FeatureModel,
-    TrialState,
-    trial_features,
-)
+from ttsnet.next_instrument.features import FeatureModel, TrialState, trial_features
 from ttsnet.next_instrument.hmm import _MODEL_FILE as _HMM_FILE
 from ttsnet.next_instrument.hmm import InstrumentHMM
 from ttsnet.next_instrument.ngram import NgramConfig, NgramModel, config_to_dict, temper
