@@ -25,6 +25,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from ttsnet.checks import config_numbers, is_int
 from ttsnet.errors import ConfigError
 
 
@@ -46,6 +48,10 @@ class ProcedureGrammar:
     preference_concentration: float = 12.0
 
     def __post_init__(self) -> None:
+        config_numbers(self, ranges=False)  # NaN and inf failed deep in the sampler
+        if not all(is_int(n, 1, 1000) for n in self.hemostat_counts):
+            raise ConfigError(f"ProcedureGrammar.hemostat_counts must be integers in 1..1000, got "
+                              f"{self.hemostat_counts!r}")
         probs = [self.p_scalpel_repeat, self.p_forceps_first, self.p_dissection_forceps,
                  self.p_dissection_scissors, self.p_third_layer, self.p_layer_forceps,
                  self.p_layer_scissors]

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from or_env.timeline import Request
+from ttsnet.checks import config_numbers
 from ttsnet.errors import ConfigError
 
 
@@ -37,6 +38,7 @@ class SpeechConfig:
     answer_delay_s: float = 1.5
 
     def __post_init__(self) -> None:
+        config_numbers(self)  # finite numbers: an infinite delay failed in the env
         if not self.latency_s >= 0 or not self.answer_delay_s > 0:
             raise ConfigError(f"SpeechConfig: latency_s >= 0 and answer_delay_s > 0 are required, "
                               f"got {self.latency_s!r}, {self.answer_delay_s!r}")

@@ -30,7 +30,7 @@ from ornurse.experiments.efficiency import EfficiencyConfig, Episode, fold_model
 from or_env.env import EnvConfig, ScrubNurseEnv
 from or_env.surgeon import SurgeonConfig, default_corpus
 from or_env.video import VideoWriter
-from ttsnet.errors import ConfigError
+from ttsnet.errors import ConfigError, InputError
 from ttsnet.progress import progress_bar
 from ttsnet.streaming import StreamingConfig
 
@@ -217,9 +217,12 @@ def run(args: argparse.Namespace) -> int:
     args.networks = args.networks or DEFAULT_NETWORKS
     requests = None if args.full else args.requests
     start = time.perf_counter()
-    args.out.mkdir(parents=True, exist_ok=True)
     surgeon = SurgeonConfig()
     corpus = default_corpus(surgeon.seed)
+    if args.subject not in corpus.subjects:  # before the training, not after it
+        raise InputError(f"--subject {args.subject!r} is not a surgeon of the synthetic corpus; "
+                         f"expected one of {corpus.subjects}")
+    args.out.mkdir(parents=True, exist_ok=True)
     config = EfficiencyConfig(subjects=(args.subject,), max_requests=requests,
                               n_presentations=args.presentations, n_features=args.networks,
                               policies=("proactive", "reactive"), surgeon=surgeon,

@@ -8,11 +8,14 @@ asks :func:`is_int` instead, and of a real number :func:`is_real`.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import numbers
 from collections.abc import Sequence
 
 import numpy as np
+
+from ttsnet.errors import ConfigError
 
 
 def is_int(value: object, low: int | None = None, high: int | None = None) -> bool:
@@ -53,6 +56,27 @@ def whole_numbers(a: np.ndarray) -> bool:
     fraction (not bools, not complex numbers)."""
     return bool(np.issubdtype(a.dtype, np.integer) or (
         np.issubdtype(a.dtype, np.floating) and np.all(np.isfinite(a)) and np.all(a == np.round(a))))
+
+
+def config_numbers(config: object, ranges: bool = True) -> None:
+    """Check every number field of a (dataclass) config, naming the field in a ConfigError: each
+    number (alone or in a tuple) a finite real, never a bool or text; with ``ranges`` a pair is
+    an ordered ``(lo, hi)``; a field named ``p_*`` lies in [0, 1], one named ``*_sd`` is >= 0.
+    Fields holding names or other configs are left to their own checks."""
+    for f in dataclasses.fields(config):
+        value = getattr(config, f.name)
+        values = value if isinstance(value, tuple) else (value,)
+        if dataclasses.is_dataclass(value) or all(isinstance(v, str) for v in values):
+            continue
+        where = f"{type(config).__name__}.{f.name}"
+        if not all(is_real(v) for v in values):
+            raise ConfigError(f"{where} must hold finite numbers, got {value!r}")
+        if ranges and isinstance(value, tuple) and len(value) == 2 and value[0] > value[1]:
+            raise ConfigError(f"{where} must be an ordered (lo, hi) range, got {value!r}")
+        if f.name.startswith("p_") and not all(0.0 <= v <= 1.0 for v in values):
+            raise ConfigError(f"{where} must lie in [0, 1], got {value!r}")
+        if f.name.endswith("_sd") and min(values) < 0:
+            raise ConfigError(f"{where} must be >= 0 (a spread), got {value!r}")
 
 
 def plain_numbers(config: object, floats: Sequence[str] = (), ints: Sequence[str] = ()) -> None:

@@ -16,6 +16,7 @@ from or_env.surgeon.difficulty import Difficulty
 from or_env.surgeon.kernels import ar1, bumps
 from or_env.surgeon.layout import Layout
 from or_env.surgeon.style import SubjectStyle
+from ttsnet.checks import config_numbers
 from ttsnet.errors import ConfigError
 
 
@@ -49,6 +50,9 @@ class RequestCues:
     work_stop_rise: float = 4.0
     work_resume_fall: float = 6.0
     request_edge: float = 6.0  # rise and fall of the request latent (the weak EEG change)
+
+    def __post_init__(self) -> None:
+        config_numbers(self)
 
 
 @dataclass(frozen=True)
@@ -99,6 +103,7 @@ class Distractors:
     talk_edge: float = 2.0  # rise and fall of talk
 
     def __post_init__(self) -> None:
+        config_numbers(self)
         known = {"glance", "talk", "reach", "pause", "hand_back"}
         if set(self.keep_kinds) != known or len(self.keep_kinds) != len(self.keep_kind_probs) \
                 or abs(sum(self.keep_kind_probs) - 1.0) > 1e-9 or min(self.keep_kind_probs) < 0:
@@ -113,6 +118,9 @@ class WorkRhythm:
 
     wander: float = 0.15  # relative frequency wander
     wander_rho: float = 0.98  # lag-one correlation of the wander
+
+    def __post_init__(self) -> None:
+        config_numbers(self)
 
 
 @dataclass

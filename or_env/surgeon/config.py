@@ -10,7 +10,7 @@ from or_env.surgeon.behaviour import Distractors, RequestCues
 from or_env.surgeon.difficulty import DIFFICULTIES
 from or_env.surgeon.observe import Sensors
 from or_env.surgeon.style import StyleConfig
-from ttsnet.checks import is_int, plain_numbers
+from ttsnet.checks import config_numbers, is_int, plain_numbers
 from ttsnet.errors import ConfigError
 
 
@@ -21,6 +21,13 @@ class WaitingConfig:
     first_repeat: tuple[float, float] = (25.0, 45.0)  # frames to the first repetition
     repeat_every: tuple[float, float] = (35.0, 50.0)  # frames between repetitions (about 2 s)
     repeat_frames: tuple[float, float] = (5.0, 10.0)  # length of a repetition
+
+    def __post_init__(self) -> None:
+        config_numbers(self)
+        if min(self.first_repeat + self.repeat_every + self.repeat_frames) <= 0:
+            raise ConfigError(f"WaitingConfig: first_repeat, repeat_every and repeat_frames "
+                              f"must be > 0 frames, got {self.first_repeat}, "
+                              f"{self.repeat_every}, {self.repeat_frames}")
 
 
 @dataclass(frozen=True)

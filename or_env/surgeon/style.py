@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from or_env.surgeon.difficulty import Difficulty
+from ttsnet.checks import config_numbers
 
 
 @dataclass(frozen=True)
@@ -40,6 +41,9 @@ class StyleConfig:
     eeg_offset_sd: float = 120.0  # uV, between electrodes and subjects
     eeg_noise: tuple[float, float] = (8.0, 20.0)  # uV, background EEG
     erp_amp: tuple[float, float] = (1.0, 4.0)  # uV, request-related negativity
+
+    def __post_init__(self) -> None:
+        config_numbers(self)  # a NaN amplitude turned half the signals into "dropouts"
 
 
 @dataclass(frozen=True)

@@ -21,6 +21,15 @@ def comma_names(text: str) -> tuple[str, ...]:
     return tuple(t.strip() for t in text.split(",") if t.strip())
 
 
+def some_names(text: str) -> tuple[str, ...]:
+    """:func:`comma_names` that names at least one (an argparse type): ``","`` read as none
+    would mean "all" to a command whose default is all."""
+    names = comma_names(text)
+    if not names:
+        raise argparse.ArgumentTypeError(f"expected comma-separated names, got {text!r}")
+    return names
+
+
 def comma_floats(text: str) -> tuple[float, ...]:
     """``"0.1,0.5"`` -> ``(0.1, 0.5)`` (an argparse type)."""
     try:
@@ -44,6 +53,17 @@ def positive_int(text: str) -> int:
         value = 0
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
+    return value
+
+
+def seed_int(text: str) -> int:
+    """``"3"`` -> ``3``, an integer >= 0: a random seed (an argparse type)."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
     return value
 
 

@@ -7,7 +7,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ornurse.commands import help_text, positive_int, refuse_beside_quick, writable_dir
+from ornurse.commands import (
+    help_text,
+    positive_int,
+    refuse_beside_quick,
+    seed_int,
+    some_names,
+    writable_dir,
+)
 from ornurse.experiments import EXPERIMENTS
 from ornurse.experiments.options import add_config_arguments, command_line, config_from_args
 
@@ -19,7 +26,8 @@ def register(subparsers) -> None:
                               description=help_text(__doc__))
     sub = p.add_subparsers(dest="bench", metavar="BENCHMARK", required=True)
     e = sub.add_parser("efficiency", help="surgeon idle time and fluency per policy")
-    e.add_argument("--subjects", default=None, help="comma-separated held-out subjects (default all)")
+    e.add_argument("--subjects", type=some_names, default=None,
+                   help="comma-separated held-out subjects (default all)")
     e.add_argument("--trial", type=positive_int, default=1,
                    help="the held-out subjects' trial every policy performs (default 1)")
     # None when absent, so that one given beside --quick (which sets them) is an error
@@ -32,7 +40,7 @@ def register(subparsers) -> None:
     e.add_argument("--out", type=writable_dir, default=RESULTS,
                    help="directory for efficiency.{json,md,png} (default benchmarks/results, "
                         "relative to the current directory)")
-    e.add_argument("--seed", type=int, default=0,
+    e.add_argument("--seed", type=seed_int, default=0,
                    help="seed of the models' training and of the episodes (default 0)")
     e.add_argument("--jobs", type=int, default=2,
                    help="held-out subjects in parallel (default 2; -1: every core)")
@@ -74,7 +82,7 @@ def efficiency_command(args) -> str:
                                  ("--max-requests", args.max_requests, None), ("--seed", args.seed, 0),
                                  ("--jobs", args.jobs, 2)):
         if value != default:
-            parts.append(f"{flag} {value}")
+            parts.append(f"{flag} {','.join(value) if isinstance(value, tuple) else value}")
     if str(args.out) != str(RESULTS):
         parts.append(f"--out {args.out}")
     return " ".join(parts)
@@ -92,7 +100,7 @@ def run_efficiency_command(args) -> int:
     if args.quick:
         options.update(subjects=("S01", "S02"), max_requests=6, n_presentations=300, n_features=6)
     if args.subjects:
-        options["subjects"] = tuple(s.strip() for s in args.subjects.split(",") if s.strip())
+        options["subjects"] = args.subjects
     if args.no_cache:
         options["cache_dir"] = None
     results = run_efficiency(EfficiencyConfig(**options), progress=True)

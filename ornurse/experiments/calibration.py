@@ -104,7 +104,7 @@ class CalibrationConfig:
     difficulties: tuple[str, ...] = field(default=tuple(DIFFICULTIES), metadata={"help": "difficulty presets"})
     subjects: int = field(default=12, metadata={"help": "subjects per corpus"})
     trials: int = field(default=5, metadata={"help": "trials per subject"})
-    seed: int = field(default=0, metadata={"help": "random seed"})
+    seed: int = field(default=0, metadata={"help": "random seed", "min": 0})
     trees: int = field(default=200, metadata={"help": "random-forest trees"})
 
 

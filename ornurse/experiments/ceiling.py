@@ -26,7 +26,7 @@ LEFT_OUT = ("request",)  # the label itself (see the module docstring)
 
 @dataclass(frozen=True)
 class CeilingConfig:
-    seed: int = field(default=0, metadata={"help": "seed of the synthetic corpus and the forests"})
+    seed: int = field(default=0, metadata={"help": "seed of the synthetic corpus and the forests", "min": 0})
     difficulty: str = field(default="default", metadata={"help": "the surgeon's difficulty preset"})
 
 

@@ -31,7 +31,7 @@ class EvalScalingConfig:
     methods: tuple[str, ...] = field(default=("ttsnet",), metadata={"help": "methods"})
     full: bool = field(default=False, metadata={"help": "the full protocol's settings (default: quick)"})
     folds: int = field(default=3, metadata={"help": "folds per corpus size"})
-    seed: int = field(default=0, metadata={"help": "random seed of the corpora and the models"})
+    seed: int = field(default=0, metadata={"help": "random seed of the corpora and the models", "min": 0})
 
 
 CONFIG = EvalScalingConfig

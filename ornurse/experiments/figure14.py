@@ -34,7 +34,7 @@ class Figure14Config:
                                      metadata={"help": "methods"})
     quick: bool = field(default=False, metadata={"help": "the evaluation's quick protocol (3 folds)"})
     jobs: int = field(default=1, metadata={"help": "folds run in parallel"})
-    seed: int = field(default=0, metadata={"help": "random seed"})
+    seed: int = field(default=0, metadata={"help": "random seed", "min": 0})
 
 
 CONFIG = Figure14Config

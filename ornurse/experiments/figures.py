@@ -117,7 +117,7 @@ class FiguresConfig:
     presentations: int = field(default=3600, metadata={"help": "STDP presentations per network",
                                                        "min": 1, "quick": True})
     features: int = field(default=10, metadata={"help": "networks (selected features)", "min": 1})
-    seed: int = field(default=0, metadata={"help": "random seed"})
+    seed: int = field(default=0, metadata={"help": "random seed", "min": 0})
     jobs: int = field(default=1, metadata={"help": "folds run in parallel"})
 
     def __post_init__(self):

@@ -40,7 +40,7 @@ class LearningCurveConfig:
     folds: int = field(default=12, metadata={"help": "held-out subjects S01.. (the same in every corpus)"})
     quick: bool = field(default=False, metadata={"help": "the quick protocol's settings (default: full)"})
     jobs: int = field(default=1, metadata={"help": "folds run in parallel"})
-    seed: int = field(default=0, metadata={"help": "random seed of the corpora and the models"})
+    seed: int = field(default=0, metadata={"help": "random seed of the corpora and the models", "min": 0})
 
 
 CONFIG = LearningCurveConfig

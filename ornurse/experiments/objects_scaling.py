@@ -45,7 +45,7 @@ class ObjectsScalingConfig:
         "help": "Dirichlet concentration of each next-instrument distribution", "above": 0})
     methods: tuple[str, ...] = field(default=("counts", "robot"), metadata={
         "help": "next-instrument methods to time (ttsnet.next_instrument.evaluate.METHODS)"})
-    seed: int = field(default=0, metadata={"help": "random seed of the grammar and the sequences"})
+    seed: int = field(default=0, metadata={"help": "random seed of the grammar and the sequences", "min": 0})
     online: int = field(default=3200, metadata={
         "help": "requests of the trial the fitted robot is asked about one request at a time "
                 "(0: not timed)", "min": 0})

@@ -80,7 +80,7 @@ class StreamingBenchConfig:
                                                 "above": 0, "quick": True})
     presentations: int = field(default=3600, metadata={"help": "STDP presentations per network",
                                                        "min": 1, "quick": True})
-    seed: int = field(default=0, metadata={"help": "corpus seed"})
+    seed: int = field(default=0, metadata={"help": "corpus seed", "min": 0})
 
 
 CONFIG = StreamingBenchConfig

@@ -64,7 +64,7 @@ class Table3Config:
         "help": "train the Table 3 methods without the paper's random over-sampling"})
     methods: tuple[str, ...] = field(default=METHODS, metadata={"help": "methods"})
     jobs: int = field(default=2, metadata={"help": "folds run in parallel"})
-    seed: int = field(default=0, metadata={"help": "random seed"})
+    seed: int = field(default=0, metadata={"help": "random seed", "min": 0})
     bayes_trials: int = field(default=100_000, metadata={
         "help": "Monte Carlo trials of the grammar for the Bayes limit (synthetic corpus only; "
                 "0: no limit)", "min": 0})

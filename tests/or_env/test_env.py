@@ -17,7 +17,12 @@ from controllers.actions import n_actions
 import or_env
 from or_env.channels import INSTRUMENTS
 from or_env.env import FETCH0, PREPARE, EnvConfig, ScrubNurseEnv
+from or_env.procedure import ProcedureGrammar
+from or_env.speech import SpeechConfig
 from or_env.surgeon import SurgeonConfig, SyntheticSurgeon
+from or_env.surgeon.behaviour import Distractors, RequestCues
+from or_env.surgeon.config import WaitingConfig
+from or_env.surgeon.style import StyleConfig
 from or_env.timeline import SurgeonTimeline
 from or_env.video import VideoWriter, write_video
 from ttsnet.corpus import Event, save_corpus
@@ -588,3 +593,24 @@ def test_depth_array_rendering_gives_metres_from_the_camera():
     e.close()
     assert depth.shape == (60, 80) and depth.dtype == np.float32
     assert 0.1 < float(np.median(depth)) < 10.0  # the room, metres away, not a blank buffer
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda: StyleConfig(yaw_amp=float("nan")), "StyleConfig.yaw_amp must hold finite numbers"),
+    (lambda: StyleConfig(speech_conf=(0.95, 0.55)), r"speech_conf must be an ordered \(lo, hi\)"),
+    (lambda: StyleConfig(eeg_offset_sd=-1.0), "StyleConfig.eeg_offset_sd must be >= 0"),
+    (lambda: RequestCues(speech_edge=float("nan")), "RequestCues.speech_edge must hold finite"),
+    (lambda: Distractors(p_talk_self=5.0), r"Distractors.p_talk_self must lie in \[0, 1\]"),
+    (lambda: WaitingConfig(repeat_every=(0.0, 0.5)), "must be > 0 frames"),
+    (lambda: ProcedureGrammar(preference_concentration=float("inf")),
+     "preference_concentration must hold finite"),
+    (lambda: ProcedureGrammar(hemostat_counts=(2.5, 3, 4, 5)), "hemostat_counts must be integers"),
+    (lambda: SpeechConfig(answer_delay_s=float("inf")), "answer_delay_s must hold finite"),
+    (lambda: SpeechConfig(latency_s=True), "latency_s must hold finite numbers"),
+])
+def test_a_surgeon_or_speech_setting_that_is_not_a_finite_number_in_range_is_a_config_error(
+        make, message):
+    # before: NaN turned half the signals into dropouts, inf or a reversed range failed deep
+    # inside numpy, a bool read as 1
+    with pytest.raises(ConfigError, match=message):
+        make()

@@ -187,6 +187,9 @@ def test_the_cli_chooses_egl_before_its_commands_import_mujoco_so_a_headless_ren
     (["bench", "objects_scaling", "--concentration", "0"], "expected a number > 0"),
     (["bench", "objects_scaling", "--online", "-1"], "expected a number >= 0"),
     (["corpus", "features", "data", "--m", "0"], "argument --m: expected an integer >= 1"),
+    (["bench", "objects_scaling", "--seed", "-1"], "argument --seed: expected a number >= 0"),
+    (["bench", "efficiency", "--seed", "-1"], "argument --seed: expected an integer >= 0"),
+    (["bench", "efficiency", "--subjects", ","], "argument --subjects: expected comma-separated"),
     (["corpus", "plot", "data", "--subject", "S01", "--trial", "1", "--out", "trial.txt"],
      "argument --out: trial.txt: expected an image file ending in one of"),
     (["bench", "figures", "--folds", "-1"], "expected a number >= 0"),
@@ -219,3 +222,9 @@ def test_a_reader_that_goes_away_mid_output_ends_the_command_quietly(tmp_path):
     run = subprocess.run(f"{sys.executable} -c \"{script}\" | head -1", shell=True,
                          capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert run.stdout == "row 0\n" and "Traceback" not in run.stderr, run.stderr
+
+
+def test_a_demo_subject_the_corpus_lacks_is_refused_before_any_training(tmp_path, capsys):
+    assert main(["demo", "--quick", "--subject", "S99", "--out", str(tmp_path / "demo")]) == 2
+    assert "--subject 'S99' is not a surgeon of the synthetic corpus" in capsys.readouterr().err
+    assert not (tmp_path / "demo").exists()  # nothing trained, nothing written
