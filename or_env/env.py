@@ -134,6 +134,12 @@ class EnvConfig:
             room_point(f"EnvConfig.{name}", getattr(self, name))
         if any(lo >= hi for lo, hi in zip(self.handover_low, self.handover_high)):
             raise ConfigError("EnvConfig.handover_low must lie below handover_high on every axis")
+        for name, kind in (("surgeon", SurgeonConfig), ("speech", SpeechConfig),
+                           ("figure", FigureConfig), ("handover", HandoverConfig),
+                           ("motion", MotionScale), ("ik", IKConfig)):
+            if not isinstance(getattr(self, name), kind):  # a dict or None failed in the env
+                raise ConfigError(f"EnvConfig.{name} must be a {kind.__name__}, got "
+                                  f"{getattr(self, name)!r}")
 
 
 def _open_viewer(model: mujoco.MjModel, data: mujoco.MjData):

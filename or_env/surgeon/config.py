@@ -30,6 +30,9 @@ class WaitingConfig:
                               f"{self.repeat_every}, {self.repeat_frames}")
 
 
+MAX_PERIOD_FRAMES = 72_000  # one hour at 20 Hz: longer events or periods are no surgery
+
+
 @dataclass(frozen=True)
 class SurgeonConfig:
     """The synthetic corpus: subjects x trials, a difficulty preset and the seed.
@@ -66,6 +69,12 @@ class SurgeonConfig:
         if self.difficulty not in DIFFICULTIES:
             raise ConfigError(f"SurgeonConfig.difficulty must be one of {sorted(DIFFICULTIES)}, "
                               f"got {self.difficulty!r}")
+        for name in ("event_frames", "operating_frames", "handover_frames"):
+            value = getattr(self, name)
+            if not (isinstance(value, tuple) and len(value) == 2
+                    and all(is_int(v, 1, MAX_PERIOD_FRAMES) for v in value)):
+                raise ConfigError(f"SurgeonConfig.{name} must be a (lo, hi) pair of whole frames "
+                                  f"in 1..{MAX_PERIOD_FRAMES}, got {value!r}")
         lo, hi = self.event_frames
         if not 4 <= lo <= hi:
             raise ConfigError(f"SurgeonConfig.event_frames must satisfy 4 <= lo <= hi, got {self.event_frames}")

@@ -102,10 +102,10 @@ def table2(seed: int) -> tuple[str, list]:
 @dataclass(frozen=True)
 class CalibrationConfig:
     difficulties: tuple[str, ...] = field(default=tuple(DIFFICULTIES), metadata={"help": "difficulty presets"})
-    subjects: int = field(default=12, metadata={"help": "subjects per corpus"})
-    trials: int = field(default=5, metadata={"help": "trials per subject"})
+    subjects: int = field(default=12, metadata={"help": "subjects per corpus", "min": 2})
+    trials: int = field(default=5, metadata={"help": "trials per subject", "min": 1})
     seed: int = field(default=0, metadata={"help": "random seed", "min": 0})
-    trees: int = field(default=200, metadata={"help": "random-forest trees"})
+    trees: int = field(default=200, metadata={"help": "random-forest trees", "min": 1})
 
 
 CONFIG = CalibrationConfig

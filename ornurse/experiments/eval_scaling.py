@@ -30,7 +30,7 @@ class EvalScalingConfig:
                                         metadata={"help": "corpus sizes, in subjects"})
     methods: tuple[str, ...] = field(default=("ttsnet",), metadata={"help": "methods"})
     full: bool = field(default=False, metadata={"help": "the full protocol's settings (default: quick)"})
-    folds: int = field(default=3, metadata={"help": "folds per corpus size"})
+    folds: int = field(default=3, metadata={"help": "folds per corpus size", "min": 1})
     seed: int = field(default=0, metadata={"help": "random seed of the corpora and the models", "min": 0})
 
 
@@ -52,7 +52,7 @@ def run_eval_scaling(config: EvalScalingConfig = EvalScalingConfig()) -> dict:
         folds = len(corpus.subjects[: config.folds])
         held_out = [sum(e.subject == s for e in corpus.events) for s in corpus.subjects[:folds]]
         rows.append({
-            "subjects": int(n), "events": len(corpus.events),
+            "subjects": int(n), "events": len(corpus.events), "folds": folds,
             "train_events_per_fold": float(len(corpus.events) - np.mean(held_out)),
             "seconds": round(seconds, 2), "seconds_per_fold": round(seconds / folds, 2),
             "methods": {m: {"f1": {k: r["f1"][k] for k in ("0.1", "0.5", "1.0") if k in r["f1"]},
@@ -70,14 +70,15 @@ def markdown(results: dict) -> str:
     m = results["machine"]
     lines = [f"`{results.get('command', '')}`", "",
              f"Evaluation time against corpus size ({'full' if results['config']['full'] else 'quick'} "
-             f"protocol, {results['config']['folds']} folds, methods "
+             f"protocol, up to {results['config']['folds']} folds, methods "
              f"{', '.join(results['config']['methods'])}, one job; {m['cores']} cores, load average "
              f"{m['load_15min']:.1f} over the last 15 minutes of the run).", "",
-             "| subjects | events | training events / fold | s | s / fold |",
-             "|---|---|---|---|---|"]
+             "| subjects | events | folds | training events / fold | s | s / fold |",
+             "|---|---|---|---|---|---|"]
     for r in results["rows"]:
-        lines.append(f"| {r['subjects']} | {r['events']} | {r['train_events_per_fold']:.0f} | "
-                     f"{r['seconds']:.1f} | {r['seconds_per_fold']:.1f} |")
+        lines.append(f"| {r['subjects']} | {r['events']} | {r['folds']} | "
+                     f"{r['train_events_per_fold']:.0f} | {r['seconds']:.1f} | "
+                     f"{r['seconds_per_fold']:.1f} |")
     g = results["growth_exponent"]
     lines += ["", "Growth exponent of time per fold in training events per fold: "
               + ("n/a (one size, or too fast to time)" if g is None else f"{g:.2f}")

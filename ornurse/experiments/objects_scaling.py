@@ -38,9 +38,9 @@ from ornurse.experiments.corpora import (
 class ObjectsScalingConfig:
     lengths: tuple[int, ...] = field(default=(25, 50, 100, 200, 400),
                                      metadata={"help": "requests per trial, one corpus each"})
-    subjects: int = field(default=8, metadata={"help": "subjects per corpus"})
-    trials: int = field(default=4, metadata={"help": "trials per subject"})
-    instruments: int = field(default=25, metadata={"help": "instruments of the grammar"})
+    subjects: int = field(default=8, metadata={"help": "subjects per corpus", "min": 2})
+    trials: int = field(default=4, metadata={"help": "trials per subject", "min": 1})
+    instruments: int = field(default=25, metadata={"help": "instruments of the grammar", "min": 2})
     concentration: float = field(default=0.3, metadata={
         "help": "Dirichlet concentration of each next-instrument distribution", "above": 0})
     methods: tuple[str, ...] = field(default=("counts", "robot"), metadata={

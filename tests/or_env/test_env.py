@@ -607,6 +607,8 @@ def test_depth_array_rendering_gives_metres_from_the_camera():
     (lambda: ProcedureGrammar(hemostat_counts=(2.5, 3, 4, 5)), "hemostat_counts must be integers"),
     (lambda: SpeechConfig(answer_delay_s=float("inf")), "answer_delay_s must hold finite"),
     (lambda: SpeechConfig(latency_s=True), "latency_s must hold finite numbers"),
+    (lambda: EnvConfig(speech=None), "EnvConfig.speech must be a SpeechConfig, got None"),
+    (lambda: EnvConfig(surgeon={"n_subjects": 2}), "EnvConfig.surgeon must be a SurgeonConfig"),
 ])
 def test_a_surgeon_or_speech_setting_that_is_not_a_finite_number_in_range_is_a_config_error(
         make, message):

@@ -163,7 +163,12 @@ def test_harder_difficulty_has_more_noise_in_the_eeg():
 
 @pytest.mark.parametrize("bad", [dict(n_subjects=0), dict(difficulty="medium"),
                                  dict(event_frames=(30, 20)), dict(operating_frames=(50, 60)),
-                                 dict(seed=-1), dict(keep_margin=-1)])
+                                 dict(seed=-1), dict(keep_margin=-1),
+                                 # these failed deep in numpy (OverflowError, MemoryError,
+                                 # unpacking) or were taken as frames
+                                 dict(handover_frames=(18, float("inf"))),
+                                 dict(operating_frames=(105, 10**9)),
+                                 dict(event_frames=(20, 30, 39)), dict(event_frames=(4.5, 10.5))])
 def test_bad_config_is_a_value_error(bad):
     with pytest.raises(ValueError, match="SurgeonConfig"):
         SurgeonConfig(**bad)
