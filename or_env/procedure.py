@@ -52,17 +52,10 @@ class ProcedureGrammar:
         if not all(is_int(n, 1, 1000) for n in self.hemostat_counts):
             raise ConfigError(f"ProcedureGrammar.hemostat_counts must be integers in 1..1000, got "
                               f"{self.hemostat_counts!r}")
-        probs = [self.p_scalpel_repeat, self.p_forceps_first, self.p_dissection_forceps,
-                 self.p_dissection_scissors, self.p_third_layer, self.p_layer_forceps,
-                 self.p_layer_scissors]
-        if any(not 0.0 <= p <= 1.0 for p in probs):
-            raise ConfigError(f"ProcedureGrammar: probabilities must lie in [0, 1], got {probs}")
         if len(self.hemostat_counts) != len(self.hemostat_probs) or not self.hemostat_counts:
             raise ConfigError("ProcedureGrammar: hemostat_counts and hemostat_probs differ in length")
-        if min(self.hemostat_counts) < 1 or abs(sum(self.hemostat_probs) - 1.0) > 1e-9 \
-                or min(self.hemostat_probs) < 0:
-            raise ConfigError("ProcedureGrammar: hemostat_counts must be >= 1 and hemostat_probs "
-                             "a probability vector")
+        if abs(sum(self.hemostat_probs) - 1.0) > 1e-9 or min(self.hemostat_probs) < 0:
+            raise ConfigError("ProcedureGrammar: hemostat_probs must be a probability vector")
         if self.preference_concentration <= 0:
             raise ConfigError("ProcedureGrammar: preference_concentration must be > 0")
 

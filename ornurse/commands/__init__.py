@@ -45,26 +45,24 @@ def refuse_beside_quick(flags: Sequence[str]) -> None:
                           f"{'it' if len(flags) == 1 else 'them'} itself; give one or the other")
 
 
-def positive_int(text: str) -> int:
-    """``"3"`` -> ``3``, an integer >= 1 (an argparse type)."""
+def _int_at_least(text: str, low: int) -> int:
     try:
         value = int(text)
     except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
+        value = low - 1
+    if value < low:
+        raise argparse.ArgumentTypeError(f"expected an integer >= {low}, got {text!r}")
     return value
+
+
+def positive_int(text: str) -> int:
+    """``"3"`` -> ``3``, an integer >= 1 (an argparse type)."""
+    return _int_at_least(text, 1)
 
 
 def seed_int(text: str) -> int:
     """``"3"`` -> ``3``, an integer >= 0: a random seed (an argparse type)."""
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
-    return value
+    return _int_at_least(text, 0)
 
 
 def comma_ints(text: str) -> tuple[int, ...]:
