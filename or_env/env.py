@@ -87,9 +87,10 @@ from or_env.channels import CHANNEL_NAMES, CHANNELS, RATE_HZ
 from or_env.scene import HAND, Room, Tray, load_arm, load_room, room_point
 from or_env.speech import SpeechConfig, SpeechRecogniser
 from or_env.surgeon import SurgeonConfig, SyntheticSurgeon
+from or_env.surgeon.config import MAX_PERIOD_FRAMES
 from or_env.surgeon_figure import FigureConfig, SurgeonFigure
 from or_env.timeline import SurgeonTimeline
-from ttsnet.checks import first_difference, is_int, is_real
+from ttsnet.checks import config_parts, first_difference, is_int, is_real
 from ttsnet.corpus import load_corpus
 from ttsnet.errors import ConfigError, CorpusError, InputError
 
@@ -120,10 +121,14 @@ class EnvConfig:
     ik: IKConfig = field(default_factory=IKConfig)
 
     def __post_init__(self) -> None:
-        for name in ("window", "trial_cache", "waiting_chunk"):
+        # window and waiting_chunk size arrays (10**7 frames made a 2 GB observation space)
+        for name, most in (("window", MAX_PERIOD_FRAMES), ("waiting_chunk", MAX_PERIOD_FRAMES),
+                           ("trial_cache", None)):
             value = getattr(self, name)
-            if not is_int(value, low=1):
-                raise ConfigError(f"EnvConfig.{name} must be a positive integer, got {value!r}")
+            if not is_int(value, low=1, high=most):
+                raise ConfigError(f"EnvConfig.{name} must be a positive integer"
+                                  + (f" <= {most} frames (an hour at 20 Hz)" if most else "")
+                                  + f", got {value!r}")
         for name, least, strict in (("wrong_delivery_penalty", 0.0, False),
                                     ("capture_radius", 0.0, True), ("max_wait_s", 0.0, True)):
             value = getattr(self, name)
@@ -134,12 +139,8 @@ class EnvConfig:
             room_point(f"EnvConfig.{name}", getattr(self, name))
         if any(lo >= hi for lo, hi in zip(self.handover_low, self.handover_high)):
             raise ConfigError("EnvConfig.handover_low must lie below handover_high on every axis")
-        for name, kind in (("surgeon", SurgeonConfig), ("speech", SpeechConfig),
-                           ("figure", FigureConfig), ("handover", HandoverConfig),
-                           ("motion", MotionScale), ("ik", IKConfig)):
-            if not isinstance(getattr(self, name), kind):  # a dict or None failed in the env
-                raise ConfigError(f"EnvConfig.{name} must be a {kind.__name__}, got "
-                                  f"{getattr(self, name)!r}")
+        config_parts(self, {"surgeon": SurgeonConfig, "speech": SpeechConfig, "figure": FigureConfig,
+                            "handover": HandoverConfig, "motion": MotionScale, "ik": IKConfig})
 
 
 def _open_viewer(model: mujoco.MjModel, data: mujoco.MjData):

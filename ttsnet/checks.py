@@ -58,11 +58,14 @@ def whole_numbers(a: np.ndarray) -> bool:
         np.issubdtype(a.dtype, np.floating) and np.all(np.isfinite(a)) and np.all(a == np.round(a))))
 
 
-def config_numbers(config: object, ranges: bool = True) -> None:
+def config_numbers(config: object, ranges: bool = True, non_negative: Sequence[str] = (),
+                   positive: Sequence[str] = ()) -> None:
     """Check every number field of a (dataclass) config, naming the field in a ConfigError: each
     number (alone or in a tuple) a finite real, never a bool or text; with ``ranges`` a pair is
-    an ordered ``(lo, hi)``; a field named ``p_*`` lies in [0, 1], one named ``*_sd`` is >= 0.
-    Fields holding names or other configs are left to their own checks."""
+    an ordered ``(lo, hi)``; a field named ``p_*`` or ``*_prob`` lies in [0, 1], one named
+    ``*_sd`` or ``*_noise`` is >= 0 (a spread), ``*_rho`` (a lag-one correlation) lies in (-1, 1);
+    the fields named in ``non_negative`` are >= 0 and those in ``positive`` > 0. Fields holding
+    names or other configs are left to their own checks."""
     for f in dataclasses.fields(config):
         value = getattr(config, f.name)
         values = value if isinstance(value, tuple) else (value,)
@@ -73,10 +76,28 @@ def config_numbers(config: object, ranges: bool = True) -> None:
             raise ConfigError(f"{where} must hold finite numbers, got {value!r}")
         if ranges and isinstance(value, tuple) and len(value) == 2 and value[0] > value[1]:
             raise ConfigError(f"{where} must be an ordered (lo, hi) range, got {value!r}")
-        if f.name.startswith("p_") and not all(0.0 <= v <= 1.0 for v in values):
+        if (f.name.startswith("p_") or f.name.endswith("_prob")) \
+                and not all(0.0 <= v <= 1.0 for v in values):
             raise ConfigError(f"{where} must lie in [0, 1], got {value!r}")
-        if f.name.endswith("_sd") and min(values) < 0:
-            raise ConfigError(f"{where} must be >= 0 (a spread), got {value!r}")
+        if (f.name.endswith(("_sd", "_noise")) or f.name in non_negative) and min(values) < 0:
+            raise ConfigError(f"{where} must be >= 0, got {value!r}")
+        if f.name in positive and min(values) <= 0:
+            raise ConfigError(f"{where} must be > 0, got {value!r}")
+        # |rho| >= 1 made the AR(1) noise's innovation scale sqrt(1 - rho^2) NaN or zero
+        if f.name.endswith("_rho") and not all(-1.0 < v < 1.0 for v in values):
+            raise ConfigError(f"{where} must lie in (-1, 1) (a lag-one correlation), got {value!r}")
+    unknown = (set(non_negative) | set(positive)) - {f.name for f in dataclasses.fields(config)}
+    if unknown:
+        raise ValueError(f"config_numbers: {type(config).__name__} has no fields {sorted(unknown)}")
+
+
+def config_parts(config: object, kinds: dict[str, type]) -> None:
+    """Check that each named field of a config holds a config of its kind (a dict or None there
+    failed only later, deep inside whatever first read it)."""
+    for name, kind in kinds.items():
+        value = getattr(config, name)
+        if not isinstance(value, kind):
+            raise ConfigError(f"{type(config).__name__}.{name} must be a {kind.__name__}, got {value!r}")
 
 
 def plain_numbers(config: object, floats: Sequence[str] = (), ints: Sequence[str] = ()) -> None:

@@ -10,7 +10,7 @@ from or_env.surgeon.behaviour import Distractors, RequestCues
 from or_env.surgeon.difficulty import DIFFICULTIES
 from or_env.surgeon.observe import Sensors
 from or_env.surgeon.style import StyleConfig
-from ttsnet.checks import config_numbers, is_int, plain_numbers
+from ttsnet.checks import config_numbers, config_parts, is_int, is_real, plain_numbers
 from ttsnet.errors import ConfigError
 
 
@@ -85,5 +85,7 @@ class SurgeonConfig:
         if not 8 <= self.handover_frames[0] <= self.handover_frames[1]:
             raise ConfigError(f"SurgeonConfig.handover_frames must satisfy 8 <= lo <= hi, "
                               f"got {self.handover_frames}")
-        if not 0.0 <= self.p_second_keep <= 1.0:
-            raise ConfigError("SurgeonConfig.p_second_keep must lie in [0, 1]")
+        if not (is_real(self.p_second_keep) and 0.0 <= self.p_second_keep <= 1.0):
+            raise ConfigError(f"SurgeonConfig.p_second_keep must lie in [0, 1], got {self.p_second_keep!r}")
+        config_parts(self, {"grammar": ProcedureGrammar, "style": StyleConfig, "cues": RequestCues,
+                            "distractors": Distractors, "sensors": Sensors, "waiting": WaitingConfig})

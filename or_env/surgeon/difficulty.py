@@ -7,6 +7,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ttsnet.checks import config_numbers
+
 
 @dataclass(frozen=True)
 class Difficulty:
@@ -24,6 +26,10 @@ class Difficulty:
     request_amplitude_sd: float  # log-normal spread of cue amplitudes between requests
     keep_second_distractor_prob: float  # P(a distracted keep event has a second distractor)
     verbal_only_prob: tuple[float, float]  # per-subject P(a request is only spoken, eyes down)
+
+    def __post_init__(self) -> None:
+        config_numbers(self, non_negative=("latency_scale", "noise_scale", "distractor_rate_per_min",
+                                           "amplitude_spread", "dropout_scale"))
 
 
 DIFFICULTIES: dict[str, Difficulty] = {

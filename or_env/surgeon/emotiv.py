@@ -10,6 +10,8 @@ from or_env.channels import CHANNEL_NAMES, CHANNELS
 from or_env.surgeon.behaviour import Latents
 from or_env.surgeon.kernels import pink
 from or_env.surgeon.style import SubjectStyle
+from ttsnet.checks import config_numbers
+from ttsnet.errors import ConfigError
 
 _CH = {name: i for i, name in enumerate(CHANNEL_NAMES)}
 EEG = [i for i, ch in enumerate(CHANNELS) if ch.name.startswith("Epoc.") and "gyro" not in ch.name]
@@ -28,6 +30,13 @@ class EpocConfig:
     gyro_per_rad_s: float = 300.0  # counts per rad/s of head rotation
     gyro_bias_sd: float = 5.0  # counts, per trial
     gyro_noise: float = 4.0  # counts (x noise_scale)
+
+    def __post_init__(self) -> None:
+        config_numbers(self, non_negative=("other_site_share",))
+        unknown = sorted(set(self.frontal_sites) - set(_SITES))
+        if unknown:  # an unknown site was silently no site
+            raise ConfigError(f"EpocConfig.frontal_sites names no Epoc electrode: {unknown}; "
+                              f"the sites are {list(_SITES)}")
 
 
 def epoc(rng: np.random.Generator, c: EpocConfig, st: SubjectStyle, lat: Latents, ns: float,

@@ -14,6 +14,8 @@ from or_env.channels import CHANNEL_NAMES, CHANNELS
 from or_env.surgeon.behaviour import Latents
 from or_env.surgeon.kernels import ar1
 from or_env.surgeon.style import SubjectStyle
+from ttsnet.checks import config_numbers
+from ttsnet.errors import ConfigError
 
 _CH = {name: i for i, name in enumerate(CHANNEL_NAMES)}
 
@@ -60,6 +62,24 @@ class KinectConfig:
     ambient_beam: float = 0.3  # rad, the beam's wander with nobody speaking
     ambient_beam_rho: float = 0.95
     beam_noise: float = 0.02  # rad
+
+    def __post_init__(self) -> None:
+        # ranges=False: other_speaker_angles is a list of angles, not a (lo, hi) range
+        config_numbers(self, ranges=False, non_negative=("speech_steady", "speech_jitter",
+                                                         "ambient_beam", "audio_floor"))
+        for name in ("right_hand_home", "left_hand_home", "reach_direction", "reposition"):
+            if len(getattr(self, name)) != 3:  # a 1-vector broadcast silently onto x, y and z
+                raise ConfigError(f"KinectConfig.{name} must be an (x, y, z) triple, got "
+                                  f"{getattr(self, name)!r}")
+        if not self.other_speaker_angles:
+            raise ConfigError("KinectConfig.other_speaker_angles must name at least one angle")
+        if not (len(self.other_speech_conf) == 2
+                and 0.0 <= self.other_speech_conf[0] <= self.other_speech_conf[1] <= 1.0):
+            raise ConfigError("KinectConfig.other_speech_conf must be a (lo, hi) range in [0, 1], "
+                              f"got {self.other_speech_conf!r}")
+        if not 0.0 <= self.beam_threshold <= 1.0:
+            raise ConfigError(f"KinectConfig.beam_threshold must lie in [0, 1] (a confidence), "
+                              f"got {self.beam_threshold!r}")
 
 
 def kinect_head(rng: np.random.Generator, c: KinectConfig, st: SubjectStyle, lat: Latents,

@@ -10,6 +10,8 @@ from or_env.channels import CHANNEL_NAMES
 from or_env.surgeon.behaviour import Latents
 from or_env.surgeon.kernels import qaxis, qmul, qrotate_inv
 from or_env.surgeon.style import SubjectStyle
+from ttsnet.checks import config_numbers
+from ttsnet.errors import ConfigError
 
 _CH = {name: i for i, name in enumerate(CHANNEL_NAMES)}
 EMG = [_CH[f"myo.emg_{i}"] for i in range(1, 9)]
@@ -37,6 +39,13 @@ class MyoConfig:
     emg_rest: float = 3.0  # counts, the envelope at rest
     emg_noise_floor: float = 0.8  # the envelope's noise multiplier at noise_scale 0 ...
     emg_noise_gain: float = 0.2  # ... plus this per unit of noise_scale
+
+    def __post_init__(self) -> None:
+        config_numbers(self, ranges=False, positive=("gravity",))  # wear_*: (mean, sd), no range
+        for name in ("wear_yaw", "wear_roll"):
+            if len(getattr(self, name)) != 2 or getattr(self, name)[1] < 0:
+                raise ConfigError(f"MyoConfig.{name} must be a (mean, sd) pair with sd >= 0, "
+                                  f"got {getattr(self, name)!r}")
 
 
 def myo(rng: np.random.Generator, c: MyoConfig, st: SubjectStyle, lat: Latents, ns: float,

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -13,6 +13,8 @@ from or_env.surgeon.kernels import walk
 from or_env.surgeon.kinect import KinectConfig, kinect_audio, kinect_hands, kinect_head
 from or_env.surgeon.myo import MyoConfig, myo
 from or_env.surgeon.style import SubjectStyle
+from ttsnet.checks import config_numbers, config_parts, is_int
+from ttsnet.errors import ConfigError
 
 _KINECT_BODY = [i for i, c in enumerate(CHANNELS) if c.name.startswith("kinect.")
                 and "audio" not in c.name]
@@ -32,6 +34,10 @@ class Resolution:
     myo_gyro: float = 0.1  # deg/s
     eeg: float = 0.1  # uV
     kinect: float = 1e-3  # m, rad, probability
+
+    def __post_init__(self) -> None:
+        # a zero step divided the signals by zero: every sample became a NaN "dropout"
+        config_numbers(self, positive=[f.name for f in fields(self)])
 
     def steps(self) -> np.ndarray:
         """(channels,) the step of every channel of ``or_env.channels``."""
@@ -66,6 +72,14 @@ class Dropouts:
     eeg_per_min: float = 1.0  # one electrode loses contact
     eeg_frames: tuple[int, int] = (5, 40)
 
+    def __post_init__(self) -> None:
+        config_numbers(self, non_negative=("kinect_per_min", "myo_per_min", "eeg_per_min"))
+        for name in ("kinect_frames", "myo_frames", "eeg_frames"):
+            lo_hi = getattr(self, name)
+            if not (len(lo_hi) == 2 and all(is_int(v, low=1) for v in lo_hi)):
+                raise ConfigError(f"Dropouts.{name} must be a (lo, hi) range of whole frames >= 1, "
+                                  f"got {lo_hi!r}")
+
 
 @dataclass(frozen=True)
 class Sensors:
@@ -78,6 +92,11 @@ class Sensors:
     resolution: Resolution = field(default_factory=Resolution)
     dropouts: Dropouts = field(default_factory=Dropouts)
     drift_step: float = 1.0  # sd per frame of the unit random walks the sensors' drifts scale
+
+    def __post_init__(self) -> None:
+        config_parts(self, {"kinect": KinectConfig, "myo": MyoConfig, "epoc": EpocConfig,
+                            "work": WorkRhythm, "resolution": Resolution, "dropouts": Dropouts})
+        config_numbers(self, non_negative=("drift_step",))
 
 
 def observe(rng: np.random.Generator, s: Sensors, st: SubjectStyle, lat: Latents,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 import warnings
+from dataclasses import replace
 from pathlib import Path
 
 import gymnasium as gym
@@ -20,8 +21,13 @@ from or_env.env import FETCH0, PREPARE, EnvConfig, ScrubNurseEnv
 from or_env.procedure import ProcedureGrammar
 from or_env.speech import SpeechConfig
 from or_env.surgeon import SurgeonConfig, SyntheticSurgeon
-from or_env.surgeon.behaviour import Distractors, RequestCues
+from or_env.surgeon.behaviour import Distractors, RequestCues, WorkRhythm
 from or_env.surgeon.config import WaitingConfig
+from or_env.surgeon.difficulty import DIFFICULTIES
+from or_env.surgeon.emotiv import EpocConfig
+from or_env.surgeon.kinect import KinectConfig
+from or_env.surgeon.myo import MyoConfig
+from or_env.surgeon.observe import Dropouts, Resolution, Sensors
 from or_env.surgeon.style import StyleConfig
 from or_env.timeline import SurgeonTimeline
 from or_env.video import VideoWriter, write_video
@@ -454,6 +460,9 @@ def test_bad_reset_options_and_config_values_are_rejected(env):
                          (dict(handover_low=(0, 0)), "handover_low must be 3 finite"),
                          (dict(waiting_chunk=0), "waiting_chunk must be a positive integer"),
                          (dict(window=True), "window must be a positive integer"),
+                         # 10**7 frames: a 2 GB observation space, built before the first reset
+                         (dict(window=10**7), r"window must be a positive integer <= 72000 frames"),
+                         (dict(waiting_chunk=10**9), r"waiting_chunk must be a positive integer <= 72000"),
                          (dict(capture_radius=0.0), "capture_radius must be a finite number > 0")]:
         with pytest.raises(ValueError, match=message):
             EnvConfig(**bad)
@@ -568,7 +577,6 @@ def test_a_corpus_sampled_at_another_rate_is_rejected_naming_both_rates(tmp_path
 
 def test_a_corpus_may_list_instruments_it_never_requests_but_not_request_one_the_tray_lacks(
         tmp_path):
-    from dataclasses import replace
 
     from ttsnet.corpus import Corpus
 
@@ -595,6 +603,16 @@ def test_depth_array_rendering_gives_metres_from_the_camera():
     assert 0.1 < float(np.median(depth)) < 10.0  # the room, metres away, not a blank buffer
 
 
+def test_sensor_settings_that_are_lists_or_mean_sd_pairs_are_not_read_as_ranges():
+    # other_speaker_angles lists where the team stands, wear_roll is (mean, sd): neither is (lo, hi)
+    kinect = KinectConfig(other_speaker_angles=(0.5, -0.6, 0.1))
+    myo = MyoConfig(wear_roll=(-0.4, 0.1))
+    surgeon = SyntheticSurgeon(SurgeonConfig(n_subjects=1, n_trials=1,
+                                             sensors=Sensors(kinect=kinect, myo=myo)))
+    signals = surgeon.trial("S01", 1)[0].signals
+    assert signals.shape[1] == 50 and 0.0 < float(np.isnan(signals).mean()) < 0.05
+
+
 @pytest.mark.parametrize("make, message", [
     (lambda: StyleConfig(yaw_amp=float("nan")), "StyleConfig.yaw_amp must hold finite numbers"),
     (lambda: StyleConfig(speech_conf=(0.95, 0.55)), r"speech_conf must be an ordered \(lo, hi\)"),
@@ -609,6 +627,27 @@ def test_depth_array_rendering_gives_metres_from_the_camera():
     (lambda: SpeechConfig(latency_s=True), "latency_s must hold finite numbers"),
     (lambda: EnvConfig(speech=None), "EnvConfig.speech must be a SpeechConfig, got None"),
     (lambda: EnvConfig(surgeon={"n_subjects": 2}), "EnvConfig.surgeon must be a SurgeonConfig"),
+    (lambda: SurgeonConfig(style=None), "SurgeonConfig.style must be a StyleConfig, got None"),
+    (lambda: SurgeonConfig(p_second_keep="0.5"), r"p_second_keep must lie in \[0, 1\], got '0.5'"),
+    # the sensors: a zero quantisation step divided every sample by zero (all NaN "dropouts"),
+    # |rho| >= 1 made the AR(1) noise NaN, an unknown electrode was silently no site
+    (lambda: Resolution(emg=0.0), "Resolution.emg must be > 0"),
+    (lambda: KinectConfig(head_noise_rho=1.0), r"head_noise_rho must lie in \(-1, 1\)"),
+    (lambda: WorkRhythm(wander_rho=-1.5), r"WorkRhythm.wander_rho must lie in \(-1, 1\)"),
+    (lambda: KinectConfig(flicker_prob=2.0), r"KinectConfig.flicker_prob must lie in \[0, 1\]"),
+    (lambda: KinectConfig(hand_noise=-0.1), "KinectConfig.hand_noise must be >= 0"),
+    (lambda: KinectConfig(right_hand_home=(0.1,)), r"right_hand_home must be an \(x, y, z\) triple"),
+    (lambda: KinectConfig(other_speaker_angles=()), "other_speaker_angles must name at least one"),
+    (lambda: KinectConfig(other_speech_conf=(0.8, 0.4)), r"other_speech_conf must be a \(lo, hi\)"),
+    (lambda: MyoConfig(gravity=0.0), "MyoConfig.gravity must be > 0"),
+    (lambda: MyoConfig(wear_roll=(-0.4, -0.1)), r"wear_roll must be a \(mean, sd\) pair with sd >= 0"),
+    (lambda: EpocConfig(frontal_sites=("AF3", "Fz")), r"frontal_sites names no Epoc electrode: \['Fz'\]"),
+    (lambda: Dropouts(myo_frames=(1.5, 3)), "Dropouts.myo_frames must be a .* whole frames >= 1"),
+    (lambda: Dropouts(eeg_per_min=-1.0), "Dropouts.eeg_per_min must be >= 0"),
+    (lambda: Sensors(kinect=None), "Sensors.kinect must be a KinectConfig, got None"),
+    (lambda: Sensors(drift_step=float("nan")), "Sensors.drift_step must hold finite numbers"),
+    (lambda: replace(DIFFICULTIES["default"], noise_scale=-1.0), "Difficulty.noise_scale must be >= 0"),
+    (lambda: replace(DIFFICULTIES["default"], speech_prob=(0.5, 1.5)), r"speech_prob must lie in \[0, 1\]"),
 ])
 def test_a_surgeon_or_speech_setting_that_is_not_a_finite_number_in_range_is_a_config_error(
         make, message):

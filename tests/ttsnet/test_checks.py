@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
 import pytest
 from hypothesis import given, strategies as st
 
-from ttsnet.checks import finite_array, first_difference, is_int, is_real
+from ttsnet.checks import config_numbers, finite_array, first_difference, is_int, is_real
 from ttsnet.errors import ConfigError, InputError
 from ttsnet.filters import select_features
 from ttsnet.nhnf import nhnf
@@ -101,3 +102,30 @@ def test_configs_refuse_bools_and_hold_numpy_numbers_as_plain_ones_that_json_can
     assert json.loads(json.dumps(config.to_dict()))["n_exc"] == 200
     assert SurgeonConfig(n_subjects=np.int64(3)).n_subjects == 3
     assert type(ProactiveConfig(confirm_frames=np.int64(3)).confirm_frames) is int
+
+
+@dataclasses.dataclass(frozen=True)
+class _Noise:
+    noise_rho: float = 0.5
+    flicker_prob: float = 0.1
+    hand_noise: float = 0.0
+    gain: float = 1.0
+
+
+@given(st.floats(allow_nan=True, allow_infinity=True), st.sampled_from(["noise_rho", "flicker_prob",
+                                                                        "hand_noise", "gain"]))
+def test_config_numbers_reads_a_field_s_range_from_its_name(value, name):
+    config = _Noise(**{name: value})
+    allowed = {"noise_rho": lambda v: -1.0 < v < 1.0, "flicker_prob": lambda v: 0.0 <= v <= 1.0,
+               "hand_noise": lambda v: v >= 0.0, "gain": lambda v: v > 0.0}[name]
+    ok = np.isfinite(value) and allowed(value)
+    if ok:
+        config_numbers(config, positive=("gain",))
+    else:
+        with pytest.raises(ConfigError, match=f"_Noise.{name} must"):
+            config_numbers(config, positive=("gain",))
+
+
+def test_config_numbers_refuses_a_bound_on_a_field_the_config_lacks():
+    with pytest.raises(ValueError, match=r"_Noise has no fields \['gian'\]"):
+        config_numbers(_Noise(), positive=("gian",))
