@@ -6,10 +6,14 @@ from collections.abc import Iterable
 from pathlib import Path
 
 import imageio.v2 as imageio
+import imageio_ffmpeg
 import numpy as np
 
 from or_env.channels import RATE_HZ
+from ttsnet.checks import is_real
 from ttsnet.errors import InputError
+
+MIN_FPS, MAX_FPS = 0.1, 1000.0  # frames per second a video file is written at
 
 
 class VideoWriter:
@@ -26,8 +30,11 @@ class VideoWriter:
         suffix = self.path.suffix.lower()
         if suffix not in (".mp4", ".gif"):
             raise InputError(f"write_video: {str(self.path)!r} must end in .mp4 or .gif")
-        if not fps > 0:
-            raise InputError(f"write_video: fps must be > 0, got {fps}")
+        if not (is_real(fps) and MIN_FPS <= fps <= MAX_FPS):  # ffmpeg wrote a broken file at 1e-6
+            raise InputError(f"write_video: fps must be a number in [{MIN_FPS:g}, {MAX_FPS:g}] "
+                             f"frames per second, got {fps!r}")
+        if self.path.is_dir():
+            raise InputError(f"write_video: {str(self.path)!r} is a directory, not a video file")
         self._gif = suffix == ".gif"
         self.fps, self.count, self._shape = fps, 0, None
         self._frames: list[np.ndarray] = []
@@ -56,6 +63,7 @@ class VideoWriter:
         if self._writer is not None:
             self._writer.close()
             self._writer = None
+            _check_readable(self.path)
         if self.count == 0:
             raise InputError("write_video: no frames")
         if self._gif:
@@ -72,6 +80,20 @@ class VideoWriter:
             self.close()
         elif self._writer is not None:
             self._writer.close()
+
+
+def _check_readable(path: Path) -> None:
+    """Raise if ffmpeg did not leave a video it can read back at ``path``: imageio-ffmpeg does not
+    look at ffmpeg's exit status, so a failed encode (a full disk, an unwritable folder) left a
+    broken or no file behind a writer that reported success. Reads the header only (ms)."""
+    try:
+        frames = imageio_ffmpeg.read_frames(str(path))
+        next(frames)
+        frames.close()
+    except (OSError, RuntimeError, StopIteration) as err:
+        last = [line for line in str(err).splitlines() if line.strip()][-1:] or ["no output"]
+        raise InputError(f"write_video: ffmpeg did not write a readable video to {str(path)!r} "
+                         f"({last[0].strip()})") from None
 
 
 def _even(frame: np.ndarray) -> np.ndarray:

@@ -19,6 +19,7 @@ import csv
 import io
 import json
 import math
+import re
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,7 +27,7 @@ from typing import Callable, Iterable
 
 import numpy as np
 from ttsnet.checks import is_int, is_real
-from ttsnet.errors import CorpusError
+from ttsnet.errors import CorpusError, InputError
 
 LABELS = ("keep", "give")  # class index 0 = keep (turn-keeping), 1 = give (turn-giving)
 
@@ -37,6 +38,8 @@ SIGNAL_KEY_COLUMNS = ("subject", "trial", "frame")
 EVENT_COLUMNS = ("subject", "trial", "start_frame", "end_frame", "label", "instrument")
 # Characters a subject id may not contain: the signals parser splits on commas without quoting.
 _FORBIDDEN_ID_CHARS = (",", '"', "\n", "\r")
+_MIN_RATE_HZ, _MAX_RATE_HZ = 1e-6, 1e9  # samples per second
+_WHOLE = 2**53  # the largest whole number every float64 up to it holds exactly
 
 
 @dataclass(frozen=True)
@@ -212,6 +215,10 @@ class Corpus:
                 if not isinstance(x, np.ndarray) or x.ndim != 2 or x.shape[1] != len(self.channels):
                     raise CorpusError(f"{where}: signals must be (L, {len(self.channels)}) arrays, "
                                      f"got {getattr(x, 'shape', type(x))}")
+                if x.dtype.kind not in "iuf":  # complex or object signals failed inside numpy at save
+                    raise CorpusError(f"{where}: signals must be real numbers, got dtype {x.dtype}")
+                if x.shape[0] == 0:  # no rows in signals.csv: the recording vanished on reload
+                    raise CorpusError(f"{where}: signals have no frames")
                 if np.isinf(x).any():
                     raise CorpusError(f"{where}: signals contain infinite values")
                 lengths[key] = x.shape[0]
@@ -229,8 +236,10 @@ def _check_subject_id(subject, where: str) -> None:
 
 
 def _check_meta(rate_hz, channels, instruments, where: str) -> None:
-    if not is_real(rate_hz) or rate_hz <= 0:
-        raise CorpusError(f"{where}: field 'rate_hz': expected a positive number, got {rate_hz!r}")
+    # bounded so durations stay finite (5e-324 Hz made `corpus check --json` print Infinity)
+    if not is_real(rate_hz) or not _MIN_RATE_HZ <= rate_hz <= _MAX_RATE_HZ:
+        raise CorpusError(f"{where}: field 'rate_hz': expected a positive number of Hz in "
+                          f"[{_MIN_RATE_HZ:g}, {_MAX_RATE_HZ:g}], got {rate_hz!r}")
     # channels may be empty: an events-only corpus (request sequences, no sensor streams)
     for name, values in (("channels", channels), ("instruments", instruments)):
         if not isinstance(values, (list, tuple)):
@@ -254,8 +263,15 @@ def _check_events(events: list[Event], instruments, lengths: dict | None,
     """Labels, instruments, frame ranges, overlaps and (if lengths given) the signal extent."""
     known = set(instruments)
     for i, e in enumerate(events):
-        if not is_int(e.trial):
-            raise CorpusError(f"{where(i)}: field 'trial': expected an integer, got {e.trial!r}")
+        # whole numbers a float64 holds exactly, as signals.csv reads them back (a start of 2.9
+        # was saved as 2, a trial of 2**60 + 1 saved but could not be loaded)
+        if not is_int(e.trial, -_WHOLE, _WHOLE):
+            raise CorpusError(f"{where(i)}: field 'trial': expected an integer of at most "
+                              f"2**53 in size, got {e.trial!r}")
+        for name, frame in (("start_frame", e.start), ("end_frame", e.end)):
+            if not is_int(frame, high=_WHOLE):
+                raise CorpusError(f"{where(i)}: field '{name}': expected a whole frame number of "
+                                  f"at most 2**53, got {frame!r}")
         if e.start < 0:
             raise CorpusError(f"{where(i)}: field 'start_frame': must be >= 0, got {e.start}")
         if e.end <= e.start:
@@ -327,7 +343,7 @@ def _parse_int(text: str, fname: Path, line: int, name: str) -> int:
             value = float(text)
         except ValueError:
             value = float("nan")
-    if math.isfinite(value) and value == round(value) and abs(value) <= 2**53:
+    if math.isfinite(value) and value == round(value) and abs(value) <= _WHOLE:
         return int(value)
     raise CorpusError(f"{fname}: line {line}: field '{name}': expected an integer, got {text!r}")
 
@@ -442,7 +458,7 @@ def _read_signals(path: Path, channels: list[str]) -> dict[tuple[str, int], Reco
     keys = values[:, :2]
     for j, name in enumerate(("trial", "frame")):
         col = keys[:, j]
-        bad = np.flatnonzero(~np.isfinite(col) | (col != np.round(col)) | (np.abs(col) > 2**53))
+        bad = np.flatnonzero(~np.isfinite(col) | (col != np.round(col)) | (np.abs(col) > _WHOLE))
         if bad.size:
             i = int(bad[0])
             raise CorpusError(f"{fname}: line {i + 2}: field '{name}': expected an integer, got "
@@ -502,6 +518,8 @@ def load_corpus(path: str | Path, *, signals: bool = True) -> Corpus:
     rate_hz, channels, instruments = _read_meta(path)
     events, lines = _read_events(path, instruments)
     recordings: dict[tuple[str, int], Recording] = {}
+    if (path / SIGNALS_FILE).exists() and not (path / SIGNALS_FILE).is_file():
+        raise CorpusError(f"{path / SIGNALS_FILE}: not a file")  # was read as "no signals"
     if not channels and (path / SIGNALS_FILE).is_file():
         raise CorpusError(f"{path / SIGNALS_FILE}: {path / META_FILE} lists no channels (an "
                           f"events-only corpus), so there are no signals to read; remove "
@@ -514,14 +532,19 @@ def load_corpus(path: str | Path, *, signals: bool = True) -> Corpus:
 
 
 # --------------------------------------------------------------------------- saving
-def save_corpus(corpus: Corpus, path: str | Path, *, float_format: str = "%.7g") -> None:
+def save_corpus(corpus: Corpus, path: str | Path, *, float_format: str | None = None) -> None:
     """Write ``corpus`` as a corpus directory (created if missing); validates first.
 
-    ``signals.csv`` is written only when the corpus has recordings. Values are written with
-    ``float_format`` (7 significant digits by default: exact for signals quantised to at most 7
-    significant decimal digits, as the synthetic surgeon's are); NaN is written as an empty field.
+    ``signals.csv`` is written only when the corpus has recordings (an older one in the directory
+    is removed). Values are written exactly by default (the shortest text that reads back as the
+    same float64); ``float_format``, a printf float format such as ``"%.7g"``, writes smaller
+    files that round what it cannot hold. NaN is written as an empty field.
     """
     corpus.validate()
+    if float_format is not None and not (isinstance(float_format, str)
+                                         and re.fullmatch(r"%[-+ 0#]*\d*(\.\d+)?[eEfFgG]", float_format)):
+        raise InputError(f"save_corpus: float_format must be a printf float format such as "
+                         f"'%.7g', got {float_format!r}")
     path = Path(path)
     path.mkdir(parents=True, exist_ok=True)
     rate = corpus.rate_hz  # a numpy scalar passes validate() but is no JSON number
@@ -535,13 +558,17 @@ def save_corpus(corpus: Corpus, path: str | Path, *, float_format: str = "%.7g")
             fh.write(f"{e.subject},{int(e.trial)},{int(e.start)},{int(e.end)},{e.label},"
                      f"{e.instrument or ''}\n")
     if not corpus.recordings:
+        (path / SIGNALS_FILE).unlink(missing_ok=True)  # else a re-save kept the old recordings
         return
-    row_fmt = ",".join([float_format] * len(corpus.channels))
+    row_fmt = None if float_format is None else ",".join([float_format] * len(corpus.channels))
     with open(path / SIGNALS_FILE, "w", encoding="utf-8") as fh:
         fh.write(",".join(list(SIGNAL_KEY_COLUMNS) + list(corpus.channels)) + "\n")
         for (subject, trial), rec in corpus.recordings.items():
             prefix = f"{subject},{int(trial)},"
-            rows = "\n".join(f"{prefix}{t}," + row_fmt % tuple(r)
-                             for t, r in enumerate(rec.signals.tolist()))
+            values = rec.signals.astype(np.float64, copy=False).tolist()
+            if row_fmt is None:  # repr: the shortest text float() reads back as the same value
+                rows = "\n".join(f"{prefix}{t}," + ",".join(map(repr, r)) for t, r in enumerate(values))
+            else:
+                rows = "\n".join(f"{prefix}{t}," + row_fmt % tuple(r) for t, r in enumerate(values))
             # numbers never start with "nan" and the subject is not preceded by a comma
             fh.write(rows.replace(",nan", ",") + "\n")

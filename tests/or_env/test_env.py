@@ -430,6 +430,33 @@ def test_video_writer_appends_frames_one_at_a_time(tmp_path):
         assert reader.count_frames() == 30
 
 
+def test_a_video_that_ffmpeg_could_not_write_is_an_error_not_a_returned_path(tmp_path, monkeypatch):
+    import or_env.video as video
+
+    frame = np.zeros((16, 16, 3), np.uint8)
+    (tmp_path / "taken.mp4").mkdir()
+    # before: ffmpeg printed "Is a directory" and write_video returned the path
+    with pytest.raises(ValueError, match="taken.mp4' is a directory, not a video file"):
+        write_video(tmp_path / "taken.mp4", [frame])
+    for fps in (1e-6, float("inf"), "5"):  # 1e-6: a 261-byte file ffmpeg could not finish
+        with pytest.raises(ValueError, match=r"fps must be a number in \[0.1, 1000\]"):
+            write_video(tmp_path / "slow.mp4", [frame], fps=fps)
+
+    class SilentFailure:  # an encoder that exits with an error and leaves junk (a full disk)
+        def __init__(self, path, **_):
+            self.path = path
+
+        def append_data(self, _):
+            Path(self.path).write_bytes(b"\x00" * 261)
+
+        def close(self):
+            pass
+
+    monkeypatch.setattr(video.imageio, "get_writer", SilentFailure)
+    with pytest.raises(ValueError, match="ffmpeg did not write a readable video to .*broken.mp4"):
+        write_video(tmp_path / "broken.mp4", [frame, frame])
+
+
 def test_an_mp4_of_odd_sized_frames_is_padded_to_the_even_size_h264_needs(tmp_path):
     import imageio.v2 as imageio
 

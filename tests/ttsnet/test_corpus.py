@@ -548,3 +548,68 @@ def test_a_corpus_with_a_numpy_rate_saves_as_a_plain_number(tmp_path):
                                  rate_hz=np.float32(50))
     save_corpus(corpus, tmp_path / "c")
     assert json.loads((tmp_path / "c" / "meta.json").read_text())["rate_hz"] == 50.0
+
+
+@settings(max_examples=40, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(values=st.lists(st.floats(allow_nan=True, allow_infinity=False, width=64), min_size=6,
+                       max_size=6))
+def test_signals_round_trip_exactly_by_default(tmp_path, values):
+    # before: 7 significant digits, so 123456789 came back as 123456800 and 23883 of the
+    # synthetic surgeon's 146700 values of one trial moved by their last bit
+    x = np.array(values + [123456789.0, 0.9662000000000001]).reshape(4, 2)
+    corpus = Corpus(20.0, ["a", "b"], ["knife"], [Event("P1", 1, 0, 2, "keep", None)],
+                    {("P1", 1): Recording("P1", 1, x)})
+    save_corpus(corpus, tmp_path / "exact")
+    back = load_corpus(tmp_path / "exact").recordings[("P1", 1)].signals
+    assert np.array_equal(back, x, equal_nan=True)
+
+
+def test_a_float_format_rounds_on_request_and_must_be_a_printf_float_format(tmp_path):
+    x = np.array([[0.123456789]])
+    corpus = Corpus(20.0, ["a"], ["knife"], [], {("P1", 1): Recording("P1", 1, x)})
+    save_corpus(corpus, tmp_path / "small", float_format="%.3g")
+    assert load_corpus(tmp_path / "small").recordings[("P1", 1)].signals[0, 0] == 0.123
+    for bad in ("%d", "abc", "%x", 7):  # "%d" wrote 0.25 as 0; "abc" was a TypeError mid-file
+        with pytest.raises(ValueError, match="float_format must be a printf float format"):
+            save_corpus(corpus, tmp_path / "bad", float_format=bad)
+
+
+def test_saving_a_corpus_without_recordings_removes_an_older_signals_file(tmp_path):
+    d = write(tmp_path)
+    without = small_corpus()
+    without.recordings = {}
+    save_corpus(without, d)  # before: the old signals.csv stayed and its recordings came back
+    assert not (d / "signals.csv").exists()
+    assert load_corpus(d).recordings == {}
+
+
+@pytest.mark.parametrize("event, recording, message", [
+    (Event("P1", 1, 2.9, 10, "keep", None), None, "'start_frame': expected a whole frame number"),
+    (Event("P1", 1, 2, 10.5, "keep", None), None, "'end_frame': expected a whole frame number"),
+    (Event("P1", 2**60 + 1, 2, 10, "keep", None), None, "'trial': expected an integer of at most"),
+    (None, np.zeros((0, 1)), "signals have no frames"),
+    (None, np.zeros((30, 1), complex), "signals must be real numbers, got dtype complex128"),
+])
+def test_save_refuses_what_it_could_not_write_or_read_back(tmp_path, event, recording, message):
+    # before: 2.9 was written as 2, a trial of 2**60 + 1 saved but never loaded, a recording of
+    # no frames vanished on reload, complex signals failed inside numpy
+    signals = np.zeros((30, 1)) if recording is None else recording
+    key = (event.subject, event.trial) if event is not None else ("P1", 1)
+    corpus = Corpus(20.0, ["a"], ["knife"], [event] if event is not None else [],
+                    {key: Recording(key[0], key[1], signals)})
+    with pytest.raises(ValueError, match=message):
+        save_corpus(corpus, tmp_path / "c")
+
+
+def test_a_rate_too_small_for_a_finite_duration_or_a_signals_folder_is_named(tmp_path):
+    d = write(tmp_path)
+    meta = json.loads((d / "meta.json").read_text())
+    (d / "meta.json").write_text(json.dumps({**meta, "rate_hz": 5e-324}))
+    with pytest.raises(ValueError, match=r"meta.json: field 'rate_hz': expected a positive number "
+                                         r"of Hz in \[1e-06, 1e\+09\], got 5e-324"):
+        load_corpus(d)
+    (d / "meta.json").write_text(json.dumps(meta))
+    (d / "signals.csv").unlink()
+    (d / "signals.csv").mkdir()  # before: read as "no signals.csv"
+    with pytest.raises(ValueError, match=r"signals.csv: not a file"):
+        load_corpus(d)
