@@ -60,7 +60,7 @@ from ttsnet.heads import FUSIONS, GRIDS, HEADS, LAYOUTS, HeadChoice, check_fract
 from ttsnet.nhnf import AXES, NORMS, nhnf
 from ttsnet.quantize import PercentileQuantizer
 from ttsnet.report import jsonable
-from ttsnet.saved import class_labels, field, invalid, read_json, read_npz, real_array
+from ttsnet.saved import class_labels, every_field, field, invalid, read_json, read_npz, real_array
 from ttsnet.sklearn_api import encode_labels, event_list_tags, give_column, give_labels, positive_score
 from ttsnet.snn import STDP_RULES, SNNConfig, SpikeBatch, SpikingNetwork, STDPConfig
 
@@ -70,7 +70,7 @@ FILTER_MODES = ("causal", "centred")
 # early decision is the point, and the full event
 DEFAULT_TRAIN_TAUS = (0.1, 0.2, 0.3, 0.5, 0.7, 1.0)
 OBJECTIVE_TAUS = (0.1, 0.2, 0.3)  # issue 11: inner folds maximise mean give-F1 over these
-_FORMAT_VERSION = 3
+_FORMAT_VERSION = 4  # 4: model.json says whether the head was fitted with groups
 
 # This project's earlier reading of the paper (``ttsnet eval --config paper``).
 PAPER_PARAMS = dict(kernels=("RS", "FS"), mapping="random", nhnf_norm="total", head="paper",
@@ -530,6 +530,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
             "n_features_in": int(self.n_features_in_),
             "classes": self.classes_.tolist(),
             "feature_specs": [[s.channel, s.filter] for s in self.feature_specs_],
+            "grouped": getattr(self, "train_groups_", None) is not None,
         }
         if self.head == "paper":
             meta["classifier_params"] = jsonable(self.classifier_params_)
@@ -568,11 +569,7 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
                              f"expected {_FORMAT_VERSION}")
         params = dict(field(meta, "params", meta_path, lambda v: isinstance(v, dict),
                             "an object of TTSNetClassifier parameters"))
-        # save writes every parameter: a missing one must not silently become today's default
-        missing = sorted(set(cls._get_param_names()) - set(params))
-        if missing:
-            raise InputError(f"{meta_path}: params: missing {missing} (save writes every "
-                             f"TTSNetClassifier parameter)")
+        every_field(params, cls._get_param_names(), meta_path, "params")
         for name in ("kernels", "objective_taus", "train_taus", "selection_taus", "tau_heads",
                      "feature_counts", "bin_counts", "time_bin_counts"):
             if isinstance(params.get(name), list):  # anything else: the parameter check says so
@@ -603,13 +600,18 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
         else:
             choice = _saved_choice(field(meta, "head_choice", meta_path,
                                          lambda v: isinstance(v, dict), "an object"),
-                                   model.head, taus, n_specs, f"{meta_path}: head_choice")
+                                   model.head, taus, n_specs, model.fusion,
+                                   f"{meta_path}: head_choice")
             model.head_choice_, view = choice, choice.view
-            width = view["n_networks"] * view["n_bins"] * view.get("time_bins", 1)
+            width = view["n_networks"] * view["n_bins"] * view["time_bins"]
         head = read_npz(head_path, ("low", "high", "groups", "descriptors", "labels"))
         model.quantizer_ = PercentileQuantizer(model.n_levels)
         model.quantizer_.low_ = real_array(head["low"], (n_specs,), head_path, "low")
         model.quantizer_.high_ = real_array(head["high"], (n_specs,), head_path, "high")
+        if np.any(model.quantizer_.low_ > model.quantizer_.high_):  # fit never writes this
+            j = int(np.argmax(model.quantizer_.low_ > model.quantizer_.high_))
+            raise InputError(f"{head_path}: low must not exceed high (feature {j}: "
+                             f"{model.quantizer_.low_[j]} > {model.quantizer_.high_[j]})")
         model.quantizer_.n_features_in_ = n_specs
         groups, n_exc = head["groups"], model.snn_config().n_exc
         shape = (n_specs, model.n_levels, model.neurons_per_level)
@@ -630,11 +632,19 @@ class TTSNetClassifier(ClassifierMixin, BaseEstimator):
                              f"{labels.shape}")
         descriptors = real_array(head["descriptors"], (labels.size, width), head_path,
                                  "descriptors")
+        grouped = field(meta, "grouped", meta_path, lambda v: isinstance(v, bool),
+                        "true or false (whether the head was fitted with groups)")
         event_groups = head.get("groups_of_events")
         n = labels.size // len(taus)
-        if event_groups is not None and event_groups.shape != (n,):
-            raise InputError(f"{head_path}: groups_of_events must hold one subject per event "
-                             f"({n}), got shape {event_groups.shape}")
+        if grouped != (event_groups is not None):
+            raise InputError(f"{head_path}: groups_of_events {'missing' if grouped else 'present'}, "
+                             f"but {meta_path} says grouped={str(grouped).lower()}")
+        if event_groups is not None and (
+                event_groups.shape != (n,) or event_groups.dtype.kind not in "biufU"
+                or (event_groups.dtype.kind == "f" and not np.isfinite(event_groups).all())):
+            raise InputError(f"{head_path}: groups_of_events must hold one subject id (finite "
+                             f"numbers or text) per event ({n}), got {event_groups.dtype} shape "
+                             f"{event_groups.shape}")
         model.networks_ = [SpikingNetwork.load(directory / f"network_{j:02d}.npz")
                            for j in range(n_specs)] if model.use_network else []
         for j, net in enumerate(model.networks_):  # built from the params: must agree with them
@@ -683,10 +693,11 @@ def _saved_specs(value: object, path: Path, name: str, n_channels: int | None = 
     return specs
 
 
-def _saved_choice(value: object, head: str, taus: list[float], n_specs: int, where: str
-                  ) -> HeadChoice:
+def _saved_choice(value: object, head: str, taus: list[float], n_specs: int, fusion: str,
+                  where: str) -> HeadChoice:
     """A saved ``head_choice``: the head's parameters (those of its grid), the view (bins, time
-    spans, up to ``n_specs`` networks, layout), one threshold per training fraction."""
+    spans, up to ``n_specs`` networks, layout, the params' ``fusion``), one threshold per
+    training fraction."""
 
     def head_params(params: object, kind: str, name: str) -> dict:
         grid = set(GRIDS[kind][0])
@@ -698,14 +709,12 @@ def _saved_choice(value: object, head: str, taus: list[float], n_specs: int, whe
 
     params = head_params(field(value, "params", where), head, "field 'params'")
     view = field(value, "view", where, lambda v: isinstance(v, dict), "an object")
-    for name, high in (("n_bins", None), ("n_networks", n_specs)):
+    for name, high in (("n_bins", None), ("time_bins", None), ("n_networks", n_specs)):
         field(view, name, f"{where}.view", lambda v: is_int(v, 1, high),
               "an integer >= 1" + (f" and <= {high} (the features)" if high else ""))
-    if not is_int(view.get("time_bins", 1), low=1):
-        raise invalid(f"{where}.view", "field 'time_bins'", "an integer >= 1", view["time_bins"])
     field(view, "layout", f"{where}.view", lambda v: v in LAYOUTS, f"one of {LAYOUTS}")
-    if view.get("fusion", "feature") not in FUSIONS:
-        raise invalid(f"{where}.view", "field 'fusion'", f"one of {FUSIONS}", view["fusion"])
+    # a missing fusion read as "feature" under a "decision" model: other decisions, no error
+    field(view, "fusion", f"{where}.view", lambda v: v == fusion, f"{fusion!r}, the params' fusion")
 
     def pairs(name: str, ok, what: str) -> dict:
         items = field(value, name, where, lambda v: isinstance(v, list) and all(

@@ -41,13 +41,26 @@ def json_object(text: str, source: object) -> dict:
     return data
 
 
-def read_json(path: Path) -> dict:
-    """The JSON object in the file ``path`` (UTF-8)."""
+def read_text(path: Path) -> str:
+    """The UTF-8 text of the file ``path``."""
     try:
-        text = path.read_bytes().decode("utf-8")
+        return path.read_bytes().decode("utf-8")
     except UnicodeDecodeError as exc:
         raise InputError(f"{path}: not UTF-8 text ({exc})") from None
-    return json_object(text, path)
+
+
+def read_json(path: Path) -> dict:
+    """The JSON object in the file ``path`` (UTF-8)."""
+    return json_object(read_text(path), path)
+
+
+def every_field(values: dict, names: Sequence[str], source: object, what: str) -> dict:
+    """``values``, which must name every one of ``names``: a saver writes all of an object's
+    parameters, so a missing one must not silently become today's default."""
+    missing = sorted(set(names) - set(values))
+    if missing:
+        raise InputError(f"{source}: {what}: missing {missing} (save writes every one)")
+    return values
 
 
 def field(data: dict, name: str, source: object, ok: Callable[[Any], bool] | None = None,
@@ -78,6 +91,8 @@ def real_array(value: Any, shape: tuple[int, ...], source: object, name: str,
     expected = (f"a ({'x'.join(map(str, shape))}) array of finite numbers"
                 + ("" if low is None else f" >= {low:g}"))
     try:
+        if np.iscomplexobj(value):  # the cast would drop the imaginary parts with a warning
+            raise TypeError("complex")
         arr = np.asarray(value, dtype=np.float64)
         got = None if arr.shape == shape else f"shape {arr.shape}" if arr.ndim else _brief(value)
     except (TypeError, ValueError):  # not numbers, or ragged lists

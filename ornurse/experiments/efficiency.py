@@ -29,6 +29,7 @@ import hashlib
 import importlib
 import inspect
 import json
+import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -150,13 +151,33 @@ def fold_models(corpus: Corpus, held_out: str, config: EfficiencyConfig):
     key = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:16]
     path = Path(config.cache_dir) / f"{held_out}-{key}.joblib"
     if path.is_file():
-        return joblib.load(path)
+        models = _cached(path, joblib)
+        if models is not None:
+            return models
     models = _fit_models(corpus, held_out, config)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp")
     joblib.dump(models, tmp)
     tmp.replace(path)  # whole files only, also with folds in parallel
     return models
+
+
+def _cached(path: Path, joblib):
+    """The ``(turn, what, tuning)`` stored at ``path``, or None (with a note on stderr) when the
+    file is damaged or holds something else: the caller trains again and replaces it. A cache is
+    this project's own file in a folder the user chose; a truncated one raised pickle's
+    ``struct.error`` and one holding other objects was returned as the models."""
+    try:
+        models = joblib.load(path)
+    except Exception as err:  # noqa: BLE001 - unpickling a damaged file can raise anything
+        why = f"unreadable ({type(err).__name__}: {err})"
+    else:
+        if isinstance(models, tuple) and len(models) == 3 and isinstance(models[0], StreamingPredictor) \
+                and isinstance(models[1], NextInstrumentPredictor) and isinstance(models[2], dict):
+            return models
+        why = "not the (turn model, next-instrument model, thresholds) this cache holds"
+    print(f"note: model cache {path}: {why}; training again", file=sys.stderr)
+    return None
 
 
 def train_models(corpus: Corpus, held_out: str, config: EfficiencyConfig):

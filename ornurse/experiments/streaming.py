@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import resource
+import sys
 import time
 import tracemalloc
 from dataclasses import dataclass, field
@@ -28,6 +29,7 @@ import numpy as np
 
 from ornurse.experiments.corpora import machine
 from or_env.surgeon import default_corpus
+from ttsnet.checks import is_real
 from ttsnet.loso import run_folds, split_subjects
 from ttsnet.sklearn_api import give_column
 from ttsnet.streaming import StreamingConfig, StreamingPredictor, detection_metrics
@@ -136,11 +138,26 @@ def run_streaming(config: StreamingBenchConfig = StreamingBenchConfig()) -> dict
             "presentations": presentations, "folds": folds, "machine": machine()}
 
 
+def _offline_f1(fig12: Path) -> dict | None:
+    """The batch SVM's F1 curve from a Fig. 12 result beside this one, for comparison; None when
+    there is none or it is unreadable (said on stderr: the streaming results, measured at
+    length, are written all the same)."""
+    if not fig12.exists():
+        return None
+    try:
+        f1 = json.loads(fig12.read_text(encoding="utf-8"))["curves"]["svm"]["f1"]
+        if isinstance(f1, dict) and all(is_real(v) for v in f1.values()):
+            return f1
+        why = f"curves.svm.f1 is {f1!r:.60}, not an object of F1 values by tau"
+    except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError) as err:
+        why = f"{type(err).__name__}: {err}"
+    print(f"note: {fig12}: no offline SVM F1 to compare with ({why})", file=sys.stderr)
+    return None
+
+
 def write_streaming(results: dict, directory: Path) -> list[Path]:
     result = dict(results)
-    fig12 = directory / "fig12.json"
-    offline = json.loads(fig12.read_text())["curves"].get("svm", {}).get("f1") if fig12.exists() else None
-    result["offline_f1_svm"] = offline
+    result["offline_f1_svm"] = offline = _offline_f1(directory / "fig12.json")
     memory, summary = result["memory"], result["detection"]
     command = result.get("command", "")
     directory.mkdir(parents=True, exist_ok=True)

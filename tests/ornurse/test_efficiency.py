@@ -82,18 +82,50 @@ def test_the_threshold_is_the_lowest_within_the_wrong_delivery_budget():
     assert lowest_threshold(top_p[2:3], hit[2:3], 0.0) == float("inf")  # never sure enough
 
 
+def fake_fit(calls):
+    """A stand-in for training: empty models of the right types, and a note of each call."""
+    from ttsnet.next_instrument import NextInstrumentPredictor
+    from ttsnet.streaming import StreamingPredictor
+
+    def fit(corpus, held_out, config):
+        calls.append(held_out)
+        return object.__new__(StreamingPredictor), object.__new__(NextInstrumentPredictor), {"t": 1}
+    return fit
+
+
 def test_fold_models_are_trained_once_and_then_read_from_the_cache(tmp_path, monkeypatch):
     from or_env.surgeon import SurgeonConfig, SyntheticSurgeon
 
     corpus = SyntheticSurgeon(SurgeonConfig(n_subjects=2, n_trials=1)).corpus()
     calls = []
-    monkeypatch.setattr(eff, "_fit_models", lambda c, s, cfg: calls.append(s) or ("turn", "what", {"t": 1}))
+    monkeypatch.setattr(eff, "_fit_models", fake_fit(calls))
     config = EfficiencyConfig(cache_dir=str(tmp_path))
-    assert eff.train_models(corpus, "S01", config) == ("turn", "what")
-    assert eff.train_models(corpus, "S01", config) == ("turn", "what")
+    eff.train_models(corpus, "S01", config)
+    assert eff.fold_models(corpus, "S01", config)[2] == {"t": 1}
     assert calls == ["S01"]
     eff.train_models(corpus, "S01", EfficiencyConfig(cache_dir=str(tmp_path), n_presentations=10))
     assert calls == ["S01", "S01"]  # other settings, another entry
+
+
+def test_a_damaged_model_cache_is_trained_again_and_replaced(tmp_path, monkeypatch, capsys):
+    import joblib
+    from or_env.surgeon import SurgeonConfig, SyntheticSurgeon
+
+    corpus = SyntheticSurgeon(SurgeonConfig(n_subjects=2, n_trials=1)).corpus()
+    calls = []
+    monkeypatch.setattr(eff, "_fit_models", fake_fit(calls))
+    config = EfficiencyConfig(cache_dir=str(tmp_path))
+    eff.train_models(corpus, "S01", config)
+    (entry,) = tmp_path.glob("S01-*.joblib")
+    for damage in (lambda: entry.write_bytes(entry.read_bytes()[:20]),  # before: struct.error
+                   lambda: entry.write_bytes(b""),  # before: pickle's EOFError
+                   lambda: joblib.dump(("a", "b", "c"), entry)):  # before: returned as the models
+        damage()
+        eff.train_models(corpus, "S01", config)
+        assert "model cache" in capsys.readouterr().err
+    assert calls == ["S01"] * 4
+    eff.train_models(corpus, "S01", config)  # the last retraining replaced the file
+    assert calls == ["S01"] * 4
 
 
 def test_the_report_names_its_command_and_the_json_round_trips(tmp_path):

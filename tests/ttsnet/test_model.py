@@ -349,6 +349,19 @@ def set_first(name, value):
     pytest.param(lambda m: m["params"].update(t_ms=100),
                  r"network_00.npz: \(kernels, t_ms, i_stim, stdp rule, n_presentations\) .* "
                  r"differ from the params in model.json", id="network t_ms"),
+    # before: a view without its fusion read as "feature" whatever the params said
+    pytest.param(lambda m: m["head_choice"]["view"].pop("fusion"),
+                 r"head_choice.view: missing field 'fusion' \('feature', the params' fusion\)",
+                 id="view fusion missing"),
+    pytest.param(lambda m: m["head_choice"]["view"].update(fusion="decision"),
+                 r"head_choice.view: field 'fusion' must be 'feature', the params' fusion",
+                 id="view fusion other"),
+    pytest.param(lambda m: m["head_choice"]["view"].pop("time_bins"),
+                 r"head_choice.view: missing field 'time_bins'", id="view time bins missing"),
+    pytest.param(lambda m: m.update(grouped=True),
+                 r"head.npz: groups_of_events missing, but .*model.json says grouped=true",
+                 id="grouped without groups"),
+    pytest.param(lambda m: m.pop("grouped"), r"model.json: missing field 'grouped'", id="no grouped"),
 ])
 def test_a_damaged_model_json_is_an_input_error_naming_the_file_and_field(fitted, tmp_path,
                                                                          change, message):
@@ -373,12 +386,38 @@ def test_a_damaged_model_json_is_an_input_error_naming_the_file_and_field(fitted
     pytest.param(lambda a: a.update(labels=a["labels"][:10]),
                  r"head.npz: labels must be 0 \(keep\) / 1 \(give\), one per event and "
                  r"training fraction", id="labels short"),
+    # before: accepted, and half the decisions flipped (fit never writes low above high)
+    pytest.param(lambda a: a.update(low=a["high"] + 1.0),
+                 r"head.npz: low must not exceed high \(feature 0: ", id="low above high"),
+    pytest.param(lambda a: a.update(groups_of_events=np.arange(120.0)),
+                 r"head.npz: groups_of_events present, but .*model.json says grouped=false",
+                 id="groups without grouped"),
+    pytest.param(lambda a: a.update(low=a["low"].astype(complex)),
+                 r"head.npz: low must be a \(2\) array of finite numbers, got dtype complex128",
+                 id="low complex"),
 ])
 def test_damaged_head_arrays_are_an_input_error_naming_the_array(fitted, tmp_path, change, message):
     # before: a KeyError, scikit-learn's NaN error, or an error only at predict time
     fitted[0].save(tmp_path / "m")
     edit_head(tmp_path / "m", change)
     with pytest.raises(InputError, match=message):
+        TTSNetClassifier.load(tmp_path / "m")
+
+
+def test_a_model_fitted_with_groups_keeps_them_and_refuses_a_damaged_copy(tmp_path):
+    X, y = toy_events()
+    groups = (np.arange(len(X)) % 4).astype(float)
+    model = TTSNetClassifier(**FAST).fit(X, y, groups=groups)
+    model.save(tmp_path / "m")
+    assert json.loads((tmp_path / "m" / "model.json").read_text())["grouped"] is True
+    loaded = TTSNetClassifier.load(tmp_path / "m")
+    assert np.array_equal(loaded.decision_function(X), model.decision_function(X))
+    edit_head(tmp_path / "m", set_first("groups_of_events", np.nan))  # before: decisions moved
+    with pytest.raises(InputError, match=r"head.npz: groups_of_events must hold one subject id "
+                                         r"\(finite numbers or text\) per event"):
+        TTSNetClassifier.load(tmp_path / "m")
+    edit_head(tmp_path / "m", lambda a: a.pop("groups_of_events"))
+    with pytest.raises(InputError, match="groups_of_events missing, but .* says grouped=true"):
         TTSNetClassifier.load(tmp_path / "m")
 
 

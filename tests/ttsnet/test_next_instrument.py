@@ -269,6 +269,8 @@ def set_first(name, value):
                  r"field 'n_symbols' must be an integer >= 2, got '5'", id="n_symbols str"),
     pytest.param(lambda m: m.pop("n_features_in"),
                  r"instrument_hmm.json: missing field 'n_features_in'", id="no n_features_in"),
+    pytest.param(lambda m: m["params"].pop("n_states"),  # before: today's default, silently
+                 r"instrument_hmm.json: field 'params': missing \['n_states'\]", id="no param"),
 ])
 def test_a_damaged_saved_hmm_json_is_an_input_error_naming_the_file_and_field(
         fitted, tmp_path, change, message):
@@ -290,6 +292,9 @@ def test_a_damaged_saved_hmm_json_is_an_input_error_naming_the_file_and_field(
     pytest.param(lambda a: a.update(transmat=3 * a["transmat"]),
                  r"instrument_hmm.npz: transmat\[0, 0\] sums to 3; each row must be a "
                  r"distribution", id="not a distribution"),
+    pytest.param(lambda a: a.update(emissionprob=np.eye(5)[np.zeros(a["emissionprob"].shape[:2], int)]),
+                 r"instrument_hmm.npz: emissionprob\[0, 0, 1\] is 0; a fitted model's Dirichlet",
+                 id="degenerate emissions"),  # before: loaded, then predicted NaN
     pytest.param(lambda a: a.update(transmat=a["transmat"][:, :3, :3]),
                  r"transmat must be a \(4x5x5\) array .* got shape \(4, 3, 3\)", id="states"),
 ])

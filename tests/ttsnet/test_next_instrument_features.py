@@ -149,8 +149,9 @@ def test_a_saved_mixed_robot_loads_with_the_same_probabilities(mixed_robot, tmp_
     assert mixed_robot.model.weight < 1.0
     loaded = NextInstrumentPredictor.load(mixed_robot.save(tmp_path / "robot"))
     history = ["scalpel", "scalpel", "forceps", "scissors"]
-    assert loaded.probability_vector(history) == pytest.approx(
-        mixed_robot.probability_vector(history))
+    # bit for bit: the fitted coefficients were F-ordered, the loaded ones C-ordered, and the
+    # matrix product's last bit differed
+    assert np.array_equal(loaded.probability_vector(history), mixed_robot.probability_vector(history))
 
 
 def set_entry(rows, value):

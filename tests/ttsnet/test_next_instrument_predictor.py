@@ -259,6 +259,13 @@ def first_context(level: dict) -> str:
                  r"config.context 99 exceeds the n-gram's fitted max_context", id="context"),
     pytest.param("next_instrument.json", lambda m: m.update(ngram_weight="x"),
                  r"field 'ngram_weight' must be a number in \(0, 1\], got 'x'", id="weight str"),
+    # before: a missing field became today's default (weight 1, temperature 1, method "hmm")
+    pytest.param("next_instrument.json", lambda m: m.pop("ngram_weight"),
+                 r"next_instrument.json: missing field 'ngram_weight'", id="no weight"),
+    pytest.param("next_instrument.json", lambda m: m["config"].pop("temperature"),
+                 r"next_instrument.json: field 'config': missing \['temperature'\]", id="no temperature"),
+    pytest.param("next_instrument.json", lambda m: m.pop("method"),
+                 r"next_instrument.json: missing field 'method'", id="no method"),
     pytest.param("ngram.json", None, r"ngram.json: not valid JSON", id="ngram truncated"),
     pytest.param("ngram.json", lambda m: m.pop("max_context"),
                  r"ngram.json: missing field 'max_context'", id="no max_context"),
@@ -292,6 +299,13 @@ def test_a_damaged_saved_robot_predictor_is_an_input_error_naming_the_file_and_f
     else:
         edit_json(path, change)
     with pytest.raises(InputError, match=message):
+        NextInstrumentPredictor.load(path.parent)
+
+
+def test_a_saved_count_file_that_is_not_utf8_names_the_file(robot, tmp_path):
+    path = robot.save(tmp_path / "robot") / "ngram.json"
+    path.write_bytes(b'{"n_instruments": "\xff"}')  # before: a bare UnicodeDecodeError
+    with pytest.raises(InputError, match=r"ngram.json: not UTF-8 text"):
         NextInstrumentPredictor.load(path.parent)
 
 

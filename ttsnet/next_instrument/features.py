@@ -182,7 +182,8 @@ class FeatureModel:
         if self.classes_.size == 2:  # sklearn keeps one row for two classes
             coef, intercept = np.vstack([-coef / 2, coef / 2]), np.r_[-intercept / 2,
                                                                       intercept / 2]
-        self.coef_, self.intercept_ = coef, intercept
+        # C order, as the loaded model holds them: the product's last bit depends on the layout
+        self.coef_, self.intercept_ = np.ascontiguousarray(coef), np.ascontiguousarray(intercept)
         return self
 
     def proba_features(self, X: np.ndarray | sparse.spmatrix) -> np.ndarray:

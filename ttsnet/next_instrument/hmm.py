@@ -26,7 +26,7 @@ from ttsnet.checks import is_int
 from ttsnet.errors import InputError
 from ttsnet.hmm_logging import quiet_hmmlearn
 from ttsnet.next_instrument.sequences import integer_ids, random_oversample
-from ttsnet.saved import class_labels, field, read_json, read_npz, real_array
+from ttsnet.saved import class_labels, every_field, field, read_json, read_npz, real_array
 
 _MODEL_FILE = "instrument_hmm.json"
 _ARRAYS_FILE = "instrument_hmm.npz"
@@ -341,8 +341,9 @@ class InstrumentHMM(ClassifierMixin, BaseEstimator):
                 raise InputError(f"{directory / name}: missing; not a saved InstrumentHMM")
         path, arrays_path = directory / _MODEL_FILE, directory / _ARRAYS_FILE
         meta = read_json(path)
-        params = field(meta, "params", path, lambda v: isinstance(v, dict),
-                       "an object of InstrumentHMM parameters")
+        params = every_field(field(meta, "params", path, lambda v: isinstance(v, dict),
+                                   "an object of InstrumentHMM parameters"),
+                             cls._get_param_names(), path, "field 'params'")
         try:
             model = cls(**params)
             model._validate_params()
@@ -372,6 +373,10 @@ class InstrumentHMM(ClassifierMixin, BaseEstimator):
                           low=0)
         for name, probabilities in (("startprob", start), ("transmat", trans),
                                     ("emissionprob", emit)):
+            if not (probabilities > 0).all():  # a zero made every class -inf: NaN predictions
+                where = [int(i) for i in np.argwhere(probabilities <= 0)[0]]
+                raise InputError(f"{arrays_path}: {name}{where} is 0; a fitted model's Dirichlet "
+                                 f"prior (pseudocount > 0) keeps every probability above 0")
             sums = probabilities.sum(axis=-1)
             if not np.allclose(sums, 1.0):
                 where = tuple(int(i) for i in np.argwhere(~np.isclose(sums, 1.0))[0])

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Mapping, Sequence
-from dataclasses import replace
+from dataclasses import fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -36,7 +36,7 @@ from ttsnet.next_instrument.sequences import (
     request_id_list,
     trigram_dataset,
 )
-from ttsnet.saved import field, invalid, read_json
+from ttsnet.saved import every_field, field, invalid, read_json, read_text
 
 PREDICTOR_METHODS = ("robot", "hmm")
 _PREDICTOR_FILE = "next_instrument.json"
@@ -394,9 +394,8 @@ class NextInstrumentPredictor:
         instruments = field(meta, "instruments", path,
                             lambda v: isinstance(v, list) and all(isinstance(n, str) for n in v),
                             "a list of instrument names")
-        method = meta.get("method", "hmm")
-        if method not in PREDICTOR_METHODS:
-            raise invalid(path, "field 'method'", f"one of {PREDICTOR_METHODS}", method)
+        method = field(meta, "method", path, lambda v: v in PREDICTOR_METHODS,
+                       f"one of {PREDICTOR_METHODS}")
         if method == "hmm":
             model = InstrumentHMM.load(directory)
             files = f"{path} and {Path(directory) / _HMM_FILE}"
@@ -415,20 +414,20 @@ class NextInstrumentPredictor:
         ngram, features = directory / _NGRAM_FILE, directory / _FEATURES_FILE
         if not ngram.is_file():
             raise InputError(f"{ngram}: missing; the saved robot predictor needs its counts")
-        weight = meta.get("ngram_weight", 1.0)
-        if not is_real(weight) or not 0.0 < weight <= 1.0:
-            raise invalid(path, "field 'ngram_weight'", "a number in (0, 1]", weight)
+        weight = field(meta, "ngram_weight", path, lambda v: is_real(v) and 0.0 < v <= 1.0,
+                       "a number in (0, 1]")
         if weight < 1.0 and not features.is_file():
             raise InputError(f"{features}: missing; the saved robot predictor mixes in its "
                              f"feature regression")
-        config = field(meta, "config", path, lambda v: isinstance(v, dict),
-                       "an object of NgramConfig fields")
+        config = every_field(field(meta, "config", path, lambda v: isinstance(v, dict),
+                                   "an object of NgramConfig fields"),
+                             [f.name for f in fields(NgramConfig)], path, "field 'config'")
         try:
             config = NgramConfig(**config)
         except (TypeError, InputError) as exc:  # unknown field names; values out of range
             raise InputError(f"{path}: field 'config': {exc}") from None
-        counts = NgramModel.from_json(ngram.read_text(), ngram)
-        regression = (FeatureModel.from_json(features.read_text(), features) if weight < 1.0
+        counts = NgramModel.from_json(read_text(ngram), ngram)
+        regression = (FeatureModel.from_json(read_text(features), features) if weight < 1.0
                       else None)
         try:
             return RobotModel(counts, config, regression, float(weight))
