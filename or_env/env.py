@@ -297,7 +297,13 @@ class ScrubNurseEnv(gym.Env):
                               f"rate_hz), but the environment steps at the {RATE_HZ:g} Hz cue clock; "
                               "resample it to that rate")
         # what it requests must be on the tray; meta.json may list more (never requested)
-        requested = {e.instrument for e in corpus.events if e.label == "give" and e.instrument}
+        unnamed = [e for e in corpus.events if e.label == "give" and e.instrument is None]
+        if unnamed:  # the corpus format allows it; the nurse cannot fetch an unknown instrument
+            e = unnamed[0]
+            raise InputError(f"corpus {str(path)!r}: {len(unnamed)} give event(s) name no instrument "
+                             f"(the first: {e.subject}/{e.trial} frames [{e.start}, {e.end})); "
+                             "the environment needs the instrument of every request")
+        requested = {e.instrument for e in corpus.events if e.label == "give"}
         missing = sorted(requested - set(self.instruments))
         if missing:
             raise InputError(f"corpus {str(path)!r} requests instruments the tray lacks: {missing}; "

@@ -39,7 +39,7 @@ def register(subparsers) -> None:
     p.add_argument("--scheduler", default=None,
                    help="Dask scheduler address (default: start a LocalCluster)")
     p.add_argument("--quick", action="store_true",
-                   help="3 folds, 150 STDP presentations, 6 networks: a smoke run in under a minute")
+                   help="3 folds, 150 STDP presentations, 6 networks (--config paper: its 10): a smoke run")
     p.add_argument("--config", choices=("default", "paper"), default="default",
                    help="default: causal, prefix-trained TTSNet chosen on inner folds (issue 11); "
                         "paper: this project's earlier reading (full-event training, Platt + argmax)")

@@ -7,7 +7,8 @@ all heads (classifiers, feature subsets, bin counts, modes) are fitted on its re
 training events. These experiments read the paper's protocol as this project first did
 (``ttsnet.model.PAPER_PARAMS``: full-event heads, centred filters, the RS-FS pair unless Fig. 13
 varies it), so they reproduce the tables in docs/RESULTS.md; ``ornurse eval`` and Figure 14 use
-the early-prediction defaults. Writes ``<experiment>.{json,md,png}`` for each experiment run.
+the early-prediction defaults. Writes ``<experiment>.{json,md,png}`` for each curve experiment run
+(``fig16.{md,png}`` for the firing-map raster).
 """
 
 from __future__ import annotations

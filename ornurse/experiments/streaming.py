@@ -77,7 +77,7 @@ def _stream_fold(corpus, held_out: str, presentations: int):
 @dataclass(frozen=True)
 class StreamingBenchConfig:
     quick: bool = field(default=False, metadata={"help": "1 fold, 300 presentations, a 2-minute stream"})
-    folds: int = field(default=3, metadata={"help": "held-out subjects", "min": 1, "quick": True})
+    folds: int = field(default=2, metadata={"help": "held-out subjects", "min": 1, "quick": True})
     hours: float = field(default=1.0, metadata={"help": "length of the memory stream (h)",
                                                 "above": 0, "quick": True})
     presentations: int = field(default=3600, metadata={"help": "STDP presentations per network",

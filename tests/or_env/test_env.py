@@ -619,6 +619,14 @@ def test_a_corpus_may_list_instruments_it_never_requests_but_not_request_one_the
                        corpus.recordings), tmp_path / "sawing")
     with pytest.raises(ValueError, match=r"requests instruments the tray lacks: \['bone saw'\]"):
         ScrubNurseEnv(corpus=tmp_path / "sawing")
+    unnamed = list(corpus.events)
+    unnamed[first] = replace(unnamed[first], instrument=None)  # the corpus format allows it
+    save_corpus(Corpus(corpus.rate_hz, corpus.channels, corpus.instruments, unnamed,
+                       corpus.recordings), tmp_path / "unnamed")
+    # before: accepted here, then "requests None, which the tray lacks" at some resets only
+    with pytest.raises(ValueError, match=r"unnamed': 1 give event\(s\) name no instrument \(the "
+                                         r"first: S01/1 frames"):
+        ScrubNurseEnv(corpus=tmp_path / "unnamed")
 
 
 def test_depth_array_rendering_gives_metres_from_the_camera():
