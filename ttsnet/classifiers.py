@@ -21,6 +21,19 @@ from ttsnet.errors import InputError
 CLASSIFIERS = ("naive_bayes", "svm", "decision_tree", "random_forest", "extra_trees", "adaboost")
 
 
+class FixedOrderForest(RandomForestClassifier):
+    """A random forest that grows its trees on ``n_jobs`` workers but sums their probabilities
+    on one: scikit-learn adds the trees' votes in threads in whatever order they finish, so two
+    predictions of one fitted forest differed in the last bit (and a threshold chosen on them)."""
+
+    def predict_proba(self, X):
+        n_jobs, self.n_jobs = self.n_jobs, 1
+        try:
+            return super().predict_proba(X)
+        finally:
+            self.n_jobs = n_jobs
+
+
 def make_classifier(name: str, random_state: int) -> tuple[BaseEstimator, dict[str, list[Any]]]:
     """A fresh estimator and its parameter grid, by name (one of :data:`CLASSIFIERS`)."""
     if name == "naive_bayes":

@@ -112,8 +112,10 @@ def build_head(name: str, params: dict[str, Any], n_columns: int, n_rows: int,
         return make_pipeline(StandardScaler(), SVC(kernel="rbf", C=params["C"], gamma=gamma,
                                                    class_weight="balanced"))
     return make_pipeline(StandardScaler(),
+                         # n_jobs=1: else it inherits an active joblib backend (a Dask worker's)
+                         # and sums the kernel in chunks: thresholds moved in the last bits
                          Nystroem(gamma=gamma, n_components=min(N_COMPONENTS, n_rows),
-                                  random_state=random_state),
+                                  random_state=random_state, n_jobs=1),
                          RidgeClassifier(alpha=1.0 / params["C"], class_weight="balanced"))
 
 

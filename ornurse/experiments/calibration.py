@@ -18,11 +18,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from sklearn.ensemble import RandomForestClassifier
 from sklearn.metrics import f1_score
 
 from ornurse.experiments.corpora import machine
 from or_env.surgeon import DIFFICULTIES, SurgeonConfig, SyntheticSurgeon, default_corpus
+from ttsnet.classifiers import FixedOrderForest
 from ttsnet.loso import run_folds
 from ttsnet.filters import feature_table, rank_features
 from ttsnet.preprocess import ZNormalizer, make_preprocessor
@@ -46,7 +46,7 @@ def summary_features(segment: np.ndarray) -> np.ndarray:
 def _fold_predictions(data, held_out: str, config: "CalibrationConfig") -> tuple[np.ndarray, float]:
     X, y, groups = data
     test = groups == held_out
-    rf = RandomForestClassifier(n_estimators=config.trees, random_state=config.seed, n_jobs=2)
+    rf = FixedOrderForest(n_estimators=config.trees, random_state=config.seed, n_jobs=2)
     rf.fit(X[~test], y[~test])
     pred = rf.predict(X[test])
     return pred, float(f1_score(y[test], pred, zero_division=0.0))

@@ -27,6 +27,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import importlib
+import importlib.metadata
 import inspect
 import json
 import sys
@@ -70,6 +71,8 @@ _WAITING = tuple(PHASE_NAMES[p] for p in WAITING_PHASES)
 # trained by other code is never read back. The motion and the policies are not: they only run
 # the models, so changing them re-runs the episodes without retraining.
 _MODEL_PACKAGES = ("ttsnet",)
+# the libraries whose numbers the cached models hold (another version: another fit)
+_MODEL_LIBRARIES = ("numpy", "scipy", "scikit-learn", "hmmlearn", "numba")
 
 
 @dataclass(frozen=True)
@@ -115,15 +118,18 @@ class EfficiencyConfig:
 
 @functools.lru_cache(maxsize=1)
 def code_fingerprint() -> str:
-    """A digest of the source of :data:`_MODEL_PACKAGES` and of the functions that train and
-    tune a fold's models, for cache keys."""
+    """A digest of the source of :data:`_MODEL_PACKAGES`, of the functions that train and tune a
+    fold's models (and the training subset they are given) and of the versions of
+    :data:`_MODEL_LIBRARIES`, for cache keys."""
     h = hashlib.sha256()
+    for library in _MODEL_LIBRARIES:
+        h.update(f"{library}=={importlib.metadata.version(library)}".encode())
     for package in _MODEL_PACKAGES:
         root = Path(importlib.import_module(package).__file__).parent
         for path in sorted(root.rglob("*.py")):
             h.update(str(path.relative_to(root)).encode())
             h.update(path.read_bytes())
-    for function in (_fit_models, tune_thresholds, _inner_guesses, lowest_threshold):
+    for function in (_fit_models, tune_thresholds, _inner_guesses, lowest_threshold, subset):
         h.update(inspect.getsource(function).encode())
     return h.hexdigest()[:16]
 

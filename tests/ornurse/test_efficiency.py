@@ -144,3 +144,17 @@ def test_unknown_policies_and_bad_budgets_are_rejected():
         EfficiencyConfig(policies=("psychic",))
     with pytest.raises(ValueError, match="wrong_budget"):
         EfficiencyConfig(wrong_budget_now=0.1, wrong_budget_when=0.05)
+
+
+def test_the_model_cache_key_changes_with_a_library_version(monkeypatch):
+    import importlib.metadata
+
+    eff.code_fingerprint.cache_clear()
+    today = eff.code_fingerprint()
+    real = importlib.metadata.version
+    monkeypatch.setattr(importlib.metadata, "version",
+                        lambda name: "0.0" if name == "scikit-learn" else real(name))
+    eff.code_fingerprint.cache_clear()
+    other = eff.code_fingerprint()  # before: the same key, so an old library's models were served
+    eff.code_fingerprint.cache_clear()
+    assert other != today

@@ -22,11 +22,11 @@ from typing import Sequence
 
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin, _fit_context
-from sklearn.ensemble import RandomForestClassifier
 from sklearn.utils._param_validation import Interval
 from sklearn.utils.validation import check_is_fitted
 
 from ttsnet.baselines.inputs import check_events, observed_prefixes
+from ttsnet.classifiers import FixedOrderForest
 from ttsnet.encoding import prefix_length
 from ttsnet.heads import check_fractions, select_head, threshold_for
 from ttsnet.model import DEFAULT_TRAIN_TAUS, OBJECTIVE_TAUS
@@ -96,10 +96,10 @@ class RFStatsClassifier(ClassifierMixin, BaseEstimator):
             self.cv, self.random_state, layouts=("pooled",))
         return self
 
-    def _build(self, params: dict, n_columns: int, n_rows: int) -> RandomForestClassifier:
+    def _build(self, params: dict, n_columns: int, n_rows: int) -> FixedOrderForest:
         # each tree sees a quarter of the rows: the rows are ~6 prefixes of each event, so a
         # quarter still covers most events, and the cost stays linear in the corpus
-        return RandomForestClassifier(n_estimators=self.n_estimators, max_features="sqrt",
+        return FixedOrderForest(n_estimators=self.n_estimators, max_features="sqrt",
                                       max_samples=MAX_SAMPLES, class_weight="balanced",
                                       random_state=self.random_state, n_jobs=self.n_jobs, **params)
 
