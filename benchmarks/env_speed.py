@@ -14,8 +14,16 @@ The ratio is taken inside the instrumented run, its steps' wall time (less the t
 cost per call, measured here) over the physics in them, so that both sides see the machine at
 the same moments: this machine's speed drifts by 10-30 % between runs a minute apart, which a
 plain run against a separate instrumented run would read as a change in the ratio. The pair is
-run ``--repeats`` times and the median ratio is reported with its range. Then ``--render-frames`` frames at 640 x 480 are rendered offscreen from each camera.
-Writes benchmarks/results/env_speed.{json,md}.
+run ``--repeats`` times and the median ratio is reported with its range.
+
+The peer outside the environment, raw MuJoCo: one more run records the physics state
+(``mjSTATE_INTEGRATION``: positions, velocities, controls, mocap bodies, active welds) before
+every sub-step of every tenth env step; a plain loop over a fresh ``MjData`` of the same model
+then sets each recorded state (not timed) and times one ``mj_step`` from it, the same physics
+with nothing between the steps, in every repeat right after its env runs. env / raw MuJoCo
+divides the env's time per step by that ``mj_step`` time x the sub-steps per env step. Then ``--render-frames`` frames at 640 x 480 are
+rendered offscreen from each camera.
+Writes env_speed.{json,md} to ``--out`` (benchmarks/results).
 """
 
 from __future__ import annotations
@@ -76,6 +84,36 @@ def timer_overhead(n: int = 200_000) -> float:
     return max(0.0, (time.perf_counter() - t - bare) / n)
 
 
+class StateRecorder:
+    """Wraps ``mujoco.mj_step``: keeps the integration state before the sub-steps of every
+    ``every``-th env step (``substeps`` calls each)."""
+
+    def __init__(self, fn, model: mujoco.MjModel, substeps: int, every: int = 10):
+        self.fn, self.substeps, self.every, self.calls = fn, substeps, every, 0
+        self.size = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_INTEGRATION)
+        self.states: list[np.ndarray] = []
+
+    def __call__(self, m, d):
+        if (self.calls // self.substeps) % self.every == 0:
+            state = np.empty(self.size)
+            mujoco.mj_getState(m, d, state, mujoco.mjtState.mjSTATE_INTEGRATION)
+            self.states.append(state)
+        self.calls += 1
+        return self.fn(m, d)
+
+
+def raw_mj_step_s(model: mujoco.MjModel, states: list[np.ndarray]) -> float:
+    """Median seconds of one ``mj_step`` from each recorded state, on a fresh ``MjData``."""
+    data = mujoco.MjData(model)
+    times = np.empty(len(states))
+    for k, state in enumerate(states):
+        mujoco.mj_setState(model, data, state, mujoco.mjtState.mjSTATE_INTEGRATION)
+        t = time.perf_counter()
+        mujoco.mj_step(model, data)
+        times[k] = time.perf_counter() - t
+    return float(times.mean())
+
+
 class Timer:
     """Wraps a callable, adding its wall time and call count."""
 
@@ -96,6 +134,8 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--episodes", type=positive_int, default=1)
     ap.add_argument("--render-frames", type=positive_int, default=40)
     ap.add_argument("--repeats", type=positive_int, default=3)
+    ap.add_argument("--out", type=Path, default=RESULTS,
+                    help="directory for env_speed.{json,md} (default benchmarks/results)")
     args = ap.parse_args(argv)
     episodes = [(s, {"subject": f"S{1 + s % 12:02d}", "trial": 1 + s % 5})
                 for s in range(args.episodes)]
@@ -109,7 +149,14 @@ def main(argv: list[str]) -> int:
     solve_timer = Timer(ArmIK.solve)
     plan_timer = Timer(JointTrajectory.plan)
     overhead = timer_overhead()
-    ratios, plain_walls, physics = [], [], []
+    recorder = StateRecorder(mujoco.mj_step, env.model, env.frame_skip)
+    env_module.mujoco.mj_step = recorder
+    try:
+        for seed, options in episodes:
+            run_episode(env, seed, options)
+    finally:
+        env_module.mujoco.mj_step = recorder.fn
+    ratios, plain_walls, physics, raw, raw_ratios = [], [], [], [], []
     for _ in range(args.repeats):
         plain_wall, plain_steps, summaries = 0.0, 0, []
         for seed, options in episodes:
@@ -134,6 +181,8 @@ def main(argv: list[str]) -> int:
         physics.append(step_timer.total - before[0])
         calls = (step_timer.calls - before[1]) + (solve_timer.calls - before[2]) + (plan_timer.calls - before[3])
         ratios.append((inst_wall - overhead * calls) / physics[-1])
+        raw.append(raw_mj_step_s(env.model, recorder.states))  # beside this repeat's env run
+        raw_ratios.append((inst_wall - overhead * calls) / inst_steps / (raw[-1] * env.frame_skip))
     env.close()
     middle = int(np.argsort(ratios)[len(ratios) // 2])  # the median pair (an actual run)
     plain_wall, physics_s = plain_walls[middle], physics[middle]
@@ -165,6 +214,11 @@ def main(argv: list[str]) -> int:
         "env_over_physics": ratios[middle],
         "timer_overhead_us": 1e6 * overhead,
         "env_over_physics_runs": ratios,
+        "raw_mj_step_us": 1e6 * float(np.median(raw)),
+        "raw_mj_step_us_runs": [1e6 * r for r in raw],
+        "raw_states": len(recorder.states),
+        "env_over_raw_mujoco": float(np.median(raw_ratios)),
+        "env_over_raw_mujoco_runs": raw_ratios,
         "real_time_factor": plain_steps * 0.05 / plain_wall,
         "render_fps_640x480": render,
         "handovers": delivered,
@@ -182,8 +236,8 @@ def main(argv: list[str]) -> int:
                    f"(load average {os.getloadavg()[0]:.1f} at the end), MuJoCo "
                    f"{mujoco.__version__}, MUJOCO_GL={os.environ.get('MUJOCO_GL', '')}",
     }
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / "env_speed.json").write_text(json.dumps(result, indent=2) + "\n")
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "env_speed.json").write_text(json.dumps(result, indent=2) + "\n")
     cmd = "MUJOCO_GL=egl python benchmarks/env_speed.py" + "".join(f" {a}" for a in argv)
     r = result
     md = "\n".join([
@@ -198,6 +252,12 @@ def main(argv: list[str]) -> int:
         f"({r['mj_step_us']:.1f} us per `mj_step`) |",
         f"| **env / physics** (target <= 2), median of {len(ratios)} runs | "
         f"**{r['env_over_physics']:.2f}** (range {min(ratios):.2f}-{max(ratios):.2f}) |",
+        f"| raw MuJoCo: `mj_step` from {r['raw_states']} recorded states, fresh `MjData`, median "
+        f"of {len(raw)} runs | {r['raw_mj_step_us']:.1f} us (range {min(r['raw_mj_step_us_runs']):.1f}"
+        f"-{max(r['raw_mj_step_us_runs']):.1f}) |",
+        f"| **env / raw MuJoCo** (env time per step over {r['substeps_per_step']} raw `mj_step` "
+        f"of the same repeat), median of {len(raw_ratios)} runs | **{r['env_over_raw_mujoco']:.2f}** "
+        f"(range {min(raw_ratios):.2f}-{max(raw_ratios):.2f}) |",
         f"| faster than real time | {r['real_time_factor']:.0f}x |",
         *(f"| render fps 640x480, camera `{c}` | {fps:.1f} |" for c, fps in render.items()),
         f"| IK per handover | {r['ik_ms_per_handover']:.2f} ms ({r['ik_solves_per_handover']:.1f} "
@@ -208,7 +268,7 @@ def main(argv: list[str]) -> int:
         f"| oracle: request start to instrument in hand | {r['oracle_handover_s_per_request']:.2f} s |",
         "",
     ])
-    (RESULTS / "env_speed.md").write_text(md)
+    (args.out / "env_speed.md").write_text(md)
     print(md)
     return 0
 

@@ -433,7 +433,9 @@ class ScrubNurseEnv(gym.Env):
         self.controller.handover_target = self._nominal.copy()
         if self.render_mode == "human":
             self.render()
-        return self._obs(), self._info(completed=None)
+        info = self._info(completed=None)
+        info["reward_terms"] = {"surgeon_idle": 0.0, "wrong_delivery": 0.0}  # the keys of step's
+        return self._obs(), info
 
     # ------------------------------------------------------------------ stepping
     def _check_action(self, action) -> int:

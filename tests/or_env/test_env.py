@@ -690,3 +690,11 @@ def test_a_surgeon_or_speech_setting_that_is_not_a_finite_number_in_range_is_a_c
     # inside numpy, a bool read as 1
     with pytest.raises(ConfigError, match=message):
         make()
+
+
+def test_reset_info_has_the_keys_every_step_info_has(env):
+    _, at_reset = env.reset(seed=2)
+    _, _, _, _, at_step = env.step(0)
+    # before: no reward_terms at reset, so a logger reading the step's keys failed on record one
+    assert set(at_step) - {"request", "episode_requests"} <= set(at_reset)
+    assert at_reset["reward_terms"] == {"surgeon_idle": 0.0, "wrong_delivery": 0.0}
