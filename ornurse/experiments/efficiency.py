@@ -157,7 +157,7 @@ def fold_models(corpus: Corpus, held_out: str, config: EfficiencyConfig):
     key = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:16]
     path = Path(config.cache_dir) / f"{held_out}-{key}.joblib"
     if path.is_file():
-        models = _cached(path, joblib)
+        models = _cached(path)
         if models is not None:
             return models
     models = _fit_models(corpus, held_out, config)
@@ -168,11 +168,13 @@ def fold_models(corpus: Corpus, held_out: str, config: EfficiencyConfig):
     return models
 
 
-def _cached(path: Path, joblib):
+def _cached(path: Path):
     """The ``(turn, what, tuning)`` stored at ``path``, or None (with a note on stderr) when the
     file is damaged or holds something else: the caller trains again and replaces it. A cache is
     this project's own file in a folder the user chose; a truncated one raised pickle's
     ``struct.error`` and one holding other objects was returned as the models."""
+    import joblib
+
     try:
         models = joblib.load(path)
     except Exception as err:  # noqa: BLE001 - unpickling a damaged file can raise anything
