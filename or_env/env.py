@@ -143,6 +143,27 @@ class EnvConfig:
                             "handover": HandoverConfig, "motion": MotionScale, "ik": IKConfig})
 
 
+# The process that made the first offscreen renderer: EGL's state does not survive fork(), and a
+# renderer made in a child forked after that (Gymnasium's async vector envs fork by default)
+# hung without an error
+_RENDERED_IN: int | None = None
+
+
+def _offscreen_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Renderer:
+    """A ``mujoco.Renderer``, or a clear error where EGL would hang: in a process forked from one
+    that had already rendered with EGL."""
+    global _RENDERED_IN
+    if _RENDERED_IN not in (None, os.getpid()) and os.environ.get("MUJOCO_GL") == "egl":
+        raise RuntimeError("this process was forked from one that had already rendered with EGL "
+                           f"(pid {_RENDERED_IN}), and EGL does not survive fork(): rendering here "
+                           "would hang. Start the workers with forkserver or spawn, e.g. "
+                           'gym.make_vec(..., vectorization_mode="async", '
+                           'vector_kwargs={"context": "forkserver"})')
+    renderer = mujoco.Renderer(model, height, width)
+    _RENDERED_IN = os.getpid()
+    return renderer
+
+
 def _open_viewer(model: mujoco.MjModel, data: mujoco.MjData):
     """MuJoCo's passive viewer for ``render_mode="human"``, or a clear error where no display is
     there to show it (a headless machine, or MUJOCO_GL=egl/osmesa, which have no window)."""
@@ -666,7 +687,7 @@ class ScrubNurseEnv(gym.Env):
             return None
         if self.render_mode in ("rgb_array", "depth_array"):
             if self._renderer is None:
-                self._renderer = mujoco.Renderer(self.model, self.height, self.width)
+                self._renderer = _offscreen_renderer(self.model, self.height, self.width)
                 if self.render_mode == "depth_array":
                     self._renderer.enable_depth_rendering()
             self._renderer.update_scene(self.data, camera=self.camera)

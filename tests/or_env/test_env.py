@@ -698,3 +698,22 @@ def test_reset_info_has_the_keys_every_step_info_has(env):
     # before: no reward_terms at reset, so a logger reading the step's keys failed on record one
     assert set(at_step) - {"request", "episode_requests"} <= set(at_reset)
     assert at_reset["reward_terms"] == {"surgeon_idle": 0.0, "wrong_delivery": 0.0}
+
+
+def test_rendering_in_a_process_forked_after_an_egl_render_is_an_error_not_a_hang(monkeypatch):
+    import os
+
+    import or_env.env as env_module
+
+    # as in a worker forked by an async vector env after the parent rendered: before, render()
+    # never returned (EGL's state does not survive fork)
+    monkeypatch.setenv("MUJOCO_GL", "egl")
+    monkeypatch.setattr(env_module, "_RENDERED_IN", os.getpid() + 1)
+    e = ScrubNurseEnv(render_mode="rgb_array", width=32, height=24)
+    e.reset(seed=0)
+    with pytest.raises(RuntimeError, match=r"forked from one that had already rendered with EGL.*"
+                                           r"forkserver"):
+        e.render()
+    monkeypatch.setattr(env_module, "_RENDERED_IN", None)  # a process that never rendered: fine
+    assert e.render().shape == (24, 32, 3)
+    e.close()
