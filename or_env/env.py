@@ -455,7 +455,7 @@ class ScrubNurseEnv(gym.Env):
         if self.render_mode == "human":
             self.render()
         info = self._info(completed=None)
-        info["reward_terms"] = {"surgeon_idle": 0.0, "wrong_delivery": 0.0}  # the keys of step's
+        info["reward_terms"] = self._reward_terms(waiting=False, wrong=False)  # step's keys, zero
         return self._obs(), info
 
     # ------------------------------------------------------------------ stepping
@@ -571,8 +571,7 @@ class ScrubNurseEnv(gym.Env):
         waiting = tl.waiting
         tl.advance(robot_idle=ctl.phase in WAITING_PHASES)
         completed = tl.requests[n_requests_done] if tl.current > n_requests_done else None
-        terms = {"surgeon_idle": -self.dt if waiting else 0.0,
-                 "wrong_delivery": -cfg.wrong_delivery_penalty if wrong else 0.0}
+        terms = self._reward_terms(waiting, wrong)
         reward = terms["surgeon_idle"] + terms["wrong_delivery"]
         terminated = tl.done
         r = tl.request
@@ -586,6 +585,12 @@ class ScrubNurseEnv(gym.Env):
         if terminated or truncated:
             info["episode_requests"] = tl.summary()
         return self._obs(), float(reward), bool(terminated), truncated, info
+
+    def _reward_terms(self, waiting: bool, wrong: bool) -> dict[str, float]:
+        """The reward's terms of one step: the surgeon's idle seconds while waiting, the wrong
+        delivery penalty (both negative or zero)."""
+        return {"surgeon_idle": -self.dt if waiting else 0.0,
+                "wrong_delivery": -self.config.wrong_delivery_penalty if wrong else 0.0}
 
     def request_log(self) -> list[dict]:
         """Every request of the episode so far, served or not (``SurgeonTimeline.summary``)."""
