@@ -560,15 +560,19 @@ def save_corpus(corpus: Corpus, path: str | Path, *, float_format: str | None = 
     if not corpus.recordings:
         (path / SIGNALS_FILE).unlink(missing_ok=True)  # else a re-save kept the old recordings
         return
-    row_fmt = None if float_format is None else ",".join([float_format] * len(corpus.channels))
+    if float_format is None:  # repr: the shortest text float() reads back as the same value
+        def text(row: list) -> str:
+            return ",".join(map(repr, row))
+    else:
+        row_fmt = ",".join([float_format] * len(corpus.channels))
+
+        def text(row: list) -> str:
+            return row_fmt % tuple(row)
     with open(path / SIGNALS_FILE, "w", encoding="utf-8") as fh:
         fh.write(",".join(list(SIGNAL_KEY_COLUMNS) + list(corpus.channels)) + "\n")
         for (subject, trial), rec in corpus.recordings.items():
             prefix = f"{subject},{int(trial)},"
             values = rec.signals.astype(np.float64, copy=False).tolist()
-            if row_fmt is None:  # repr: the shortest text float() reads back as the same value
-                rows = "\n".join(f"{prefix}{t}," + ",".join(map(repr, r)) for t, r in enumerate(values))
-            else:
-                rows = "\n".join(f"{prefix}{t}," + row_fmt % tuple(r) for t, r in enumerate(values))
+            rows = "\n".join(f"{prefix}{t}," + text(r) for t, r in enumerate(values))
             # numbers never start with "nan" and the subject is not preceded by a comma
             fh.write(rows.replace(",nan", ",") + "\n")
