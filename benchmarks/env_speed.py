@@ -103,7 +103,7 @@ class StateRecorder:
 
 
 def raw_mj_step_s(model: mujoco.MjModel, states: list[np.ndarray]) -> float:
-    """Median seconds of one ``mj_step`` from each recorded state, on a fresh ``MjData``."""
+    """Mean seconds of one ``mj_step`` from each recorded state, on a fresh ``MjData``."""
     data = mujoco.MjData(model)
     times = np.empty(len(states))
     for k, state in enumerate(states):
